@@ -1,0 +1,5 @@
+import sys
+
+from localbt.cli import main
+
+sys.exit(main())

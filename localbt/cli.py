@@ -1,0 +1,58 @@
+"""The ``localbt`` command: a click group, and the only place errors become exit codes.
+
+Subcommands live in ``localbt/commands/`` (one module per area). They must keep heavy imports
+(llama_cpp, torch, faiss, sentence_transformers) inside their function bodies so that
+``localbt --help`` answers instantly.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from localbt.config import VERSION
+from localbt.errors import LocalBTError
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(VERSION, prog_name="localbt")
+def cli() -> None:
+    """Turn a one-line robot task into a complete, executable behavior tree, offline."""
+
+
+def _register() -> None:
+    from localbt.commands import ALL_COMMANDS
+
+    for command in ALL_COMMANDS():
+        cli.add_command(command)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: run the group, print domain errors as one line on stderr."""
+    try:
+        cli.main(args=argv, prog_name="localbt", standalone_mode=False)
+    except LocalBTError as exc:
+        click.echo(f"localbt: error: {exc}", err=True)
+        return exc.exit_code
+    except click.exceptions.Abort:
+        click.echo("localbt: aborted", err=True)
+        return 130
+    except click.ClickException as exc:
+        click.echo(f"localbt: error: {exc.format_message()}", err=True)
+        return exc.exit_code
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except KeyboardInterrupt:
+        click.echo("localbt: interrupted", err=True)
+        return 130
+    except BrokenPipeError:
+        return 0
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

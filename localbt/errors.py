@@ -1,0 +1,76 @@
+"""Domain errors. Library code raises these; only ``cli.py`` turns them into exit codes.
+
+Every message is meant to be shown to a user as one line: it names the offending input
+(file, line, node path, model name, ...) and says what is wrong with it.
+"""
+
+from __future__ import annotations
+
+
+class LocalBTError(Exception):
+    """Base class of every error localbt reports to a user."""
+
+    exit_code = 1
+
+
+class UsageError(LocalBTError):
+    """Arguments that contradict each other or are out of range."""
+
+    exit_code = 2
+
+
+class ParseError(LocalBTError):
+    """Text that does not follow a format; carries the position when known."""
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        source: str | None = None,
+        line: int | None = None,
+        column: int | None = None,
+    ) -> None:
+        self.source = source
+        self.line = line
+        self.column = column
+        where = ""
+        if source:
+            where += source
+        if line is not None:
+            where += f"{':' if where else 'line '}{line}"
+            if column is not None:
+                where += f":{column}"
+        super().__init__(f"{where}: {message}" if where else message)
+        self.reason = message
+
+
+class ValidationError(LocalBTError):
+    """A tree that breaks a structural rule; the message names the node by its path."""
+
+    def __init__(self, message: str, *, path: str | None = None) -> None:
+        self.path = path
+        super().__init__(f"{path}: {message}" if path else message)
+
+
+class FormatError(LocalBTError):
+    """A document that parses but does not follow a localbt schema (JSON, jobs, profiles)."""
+
+
+class XMLImportError(LocalBTError):
+    """BehaviorTree.CPP XML that is malformed, unsafe or not a tree."""
+
+
+class ModelError(LocalBTError):
+    """A model that cannot be found, verified or loaded."""
+
+
+class DecodeError(LocalBTError):
+    """A language-model call that failed or produced nothing usable."""
+
+
+class KBError(LocalBTError):
+    """A knowledge base that is broken, empty or inconsistent."""
+
+
+class ExportError(LocalBTError):
+    """A tree that cannot be written in the asked-for format (e.g. Graphviz missing)."""

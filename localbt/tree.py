@@ -1,0 +1,259 @@
+"""The one tree type of localbt: immutable behavior-tree nodes and the task document around them.
+
+Generated trees use four node types (Sequence, Fallback, Action, Condition). Trees imported from
+BehaviorTree.CPP may carry any other node kind; they keep their type, registration ID and ports so
+that an import -> export round trip loses nothing.
+
+Leaves are always ``Action`` or ``Condition``: a BehaviorTree.CPP leaf such as
+``<ComputePathToPose goal="{goal}"/>`` becomes ``Node(type="Action", id="ComputePathToPose",
+ports=(("goal", "{goal}"),))``. Control and decorator nodes use their BehaviorTree.CPP type name.
+"""
+
+from __future__ import annotations
+
+import enum
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from localbt.errors import ValidationError
+
+
+class Category(str, enum.Enum):
+    """What a node does in a tree, which decides how many children it may have."""
+
+    CONTROL = "control"
+    DECORATOR = "decorator"
+    ACTION = "action"
+    CONDITION = "condition"
+
+
+ACTION = "Action"
+CONDITION = "Condition"
+SEQUENCE = "Sequence"
+FALLBACK = "Fallback"
+
+#: Control nodes built into BehaviorTree.CPP v4 (plus v3 spellings still found in the wild).
+BUILTIN_CONTROLS: frozenset[str] = frozenset(
+    {
+        "Sequence",
+        "SequenceWithMemory",
+        "ReactiveSequence",
+        "Fallback",
+        "ReactiveFallback",
+        "Parallel",
+        "ParallelAll",
+        "IfThenElse",
+        "WhileDoElse",
+        "Switch2",
+        "Switch3",
+        "Switch4",
+        "Switch5",
+        "Switch6",
+        "AsyncSequence",
+        "AsyncFallback",
+        "ManualSelector",
+    }
+)
+
+#: Decorator nodes built into BehaviorTree.CPP v4.
+BUILTIN_DECORATORS: frozenset[str] = frozenset(
+    {
+        "Inverter",
+        "ForceSuccess",
+        "ForceFailure",
+        "KeepRunningUntilFailure",
+        "Repeat",
+        "RetryUntilSuccessful",
+        "Timeout",
+        "Delay",
+        "RunOnce",
+        "Precondition",
+        "LoopInt",
+        "LoopDouble",
+        "LoopString",
+        "LoopBool",
+        "SkipUnlessUpdated",
+        "WaitValueUpdate",
+    }
+)
+
+LEAF_TYPES: frozenset[str] = frozenset({ACTION, CONDITION})
+
+
+@dataclass(frozen=True)
+class Node:
+    """One behavior-tree node.
+
+    ``id`` is the BehaviorTree.CPP registration ID of a leaf; ``None`` means "derive it from the
+    name" (generated trees). ``ports`` are the node's other XML attributes in document order.
+    ``category`` is only needed for node types localbt does not know (custom controls and
+    decorators of imported trees); for every other type it is derived from ``type``.
+    """
+
+    type: str
+    name: str
+    children: tuple[Node, ...] = ()
+    id: str | None = None
+    ports: tuple[tuple[str, str], ...] = ()
+    category: Category | None = None
+    #: JSON keys of this node that localbt does not know, kept so a JSON round trip loses nothing.
+    extra: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=True)
+
+    @property
+    def kind(self) -> Category:
+        """The node's category, derived from its type where localbt knows the type."""
+        if self.type == ACTION:
+            return Category.ACTION
+        if self.type == CONDITION:
+            return Category.CONDITION
+        if self.type in BUILTIN_CONTROLS:
+            return Category.CONTROL
+        if self.type in BUILTIN_DECORATORS:
+            return Category.DECORATOR
+        if self.category is not None:
+            return self.category
+        # A custom type with no declared category: judge by shape, as BehaviorTree.CPP would
+        # have to from its TreeNodesModel.
+        return Category.DECORATOR if len(self.children) == 1 else Category.CONTROL
+
+    @property
+    def is_leaf(self) -> bool:
+        return self.kind in (Category.ACTION, Category.CONDITION)
+
+    def with_children(self, children: tuple[Node, ...] | list[Node]) -> Node:
+        return replace(self, children=tuple(children))
+
+    def port(self, key: str) -> str | None:
+        for k, v in self.ports:
+            if k == key:
+                return v
+        return None
+
+
+@dataclass(frozen=True)
+class SourceRef:
+    """Which knowledge-base tree a generated tree was prompted with."""
+
+    id: str
+    task: str
+    score: float | None = None
+
+
+@dataclass(frozen=True)
+class TaskTree:
+    """A task and its tree: the document of ``localbt.tree/1``.
+
+    Knowledge-base entries fill ``id``, ``domain`` and optionally ``description``; generated trees
+    fill ``source``. ``extra`` keeps JSON keys that localbt does not know, so they survive a round
+    trip.
+    """
+
+    task: str
+    root: Node
+    source: SourceRef | None = None
+    id: str | None = None
+    domain: str | None = None
+    description: str | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
+
+
+# --- building -------------------------------------------------------------------------------
+
+
+def action(name: str, **kw: Any) -> Node:
+    return Node(ACTION, name, **kw)
+
+
+def condition(name: str, **kw: Any) -> Node:
+    return Node(CONDITION, name, **kw)
+
+
+def sequence(name: str, children: list[Node] | tuple[Node, ...]) -> Node:
+    return Node(SEQUENCE, name, tuple(children))
+
+
+def fallback(name: str, children: list[Node] | tuple[Node, ...]) -> Node:
+    return Node(FALLBACK, name, tuple(children))
+
+
+def phase_name(index: int) -> str:
+    """The name of the ``index``-th (1-based) second-layer Sequence of a Phase-Step tree."""
+    return f"Phase {index}"
+
+
+def three_layer(task: str, phases: list[list[str]] | tuple[tuple[str, ...], ...]) -> Node:
+    """Root Sequence -> one Sequence per phase -> Action leaves (the Phase-Step shape)."""
+    return sequence(
+        task,
+        [sequence(phase_name(i), [action(s) for s in steps]) for i, steps in enumerate(phases, 1)],
+    )
+
+
+# --- walking --------------------------------------------------------------------------------
+
+
+def child_segment(child: Node, index: int) -> str:
+    """Path segment of a child: composites by name, leaves by position (``Step 3``)."""
+    if child.is_leaf:
+        return f"Step {index}" if child.type == ACTION else f"Condition {index}"
+    return child.name or f"#{index}"
+
+
+def walk(root: Node, path: str = "root") -> Iterator[tuple[str, Node]]:
+    """Depth-first, pre-order (path, node) pairs; paths look like ``root/Phase 2/Step 3``."""
+    yield path, root
+    for i, child in enumerate(root.children, 1):
+        yield from walk(child, f"{path}/{child_segment(child, i)}")
+
+
+def leaves(root: Node) -> list[Node]:
+    return [n for _, n in walk(root) if n.is_leaf]
+
+
+def actions(root: Node) -> list[Node]:
+    return [n for _, n in walk(root) if n.type == ACTION]
+
+
+def depth(root: Node) -> int:
+    """Number of layers: a lone leaf has depth 1, a Phase-Step tree depth 3."""
+    return 1 + max((depth(c) for c in root.children), default=0)
+
+
+def is_three_layer(root: Node) -> bool:
+    """True for the Phase-Step shape: Sequence of Sequences of Actions."""
+    return (
+        root.type == SEQUENCE
+        and bool(root.children)
+        and all(
+            p.type == SEQUENCE and p.children and all(s.type == ACTION for s in p.children)
+            for p in root.children
+        )
+    )
+
+
+def phases_of(root: Node) -> list[list[str]]:
+    """The step texts of a Phase-Step tree, phase by phase."""
+    if not is_three_layer(root):
+        raise ValidationError("not a 3-layer Phase-Step tree", path="root")
+    return [[s.name for s in p.children] for p in root.children]
+
+
+# --- validation -----------------------------------------------------------------------------
+
+
+def validate(root: Node) -> None:
+    """Raise ``ValidationError`` naming the first node that breaks a structural rule."""
+    for path, node in walk(root):
+        if not node.type or not node.type.strip():
+            raise ValidationError("node type is empty", path=path)
+        if not node.name or not node.name.strip():
+            raise ValidationError(f"{node.type} has an empty name", path=path)
+        kind = node.kind
+        n = len(node.children)
+        if kind in (Category.ACTION, Category.CONDITION) and n:
+            raise ValidationError(f"{node.type} is a leaf but has {n} children", path=path)
+        if kind is Category.CONTROL and n == 0:
+            raise ValidationError(f"{node.type} has no children", path=path)
+        if kind is Category.DECORATOR and n != 1:
+            raise ValidationError(f"decorator {node.type} needs exactly 1 child, has {n}", path=path)
