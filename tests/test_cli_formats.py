@@ -1,0 +1,142 @@
+"""``localbt export``, ``tick`` and ``validate`` through ``localbt.cli.main`` and a real process."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from btcpp_helpers import load_in_btcpp
+
+from localbt.cli import main
+from localbt.export.treejson import loads, write_tree
+from localbt.phasestep import parse
+from localbt.tree import TaskTree, action, condition, fallback, sequence
+
+REPO = Path(__file__).resolve().parents[1]
+
+TREE = TaskTree("Desktop assembly", sequence("Desktop assembly", [
+    sequence("Phase 1", [action("Place the desktop on a flat surface"),
+                         fallback("Reach", [condition("if reaches desired location"),
+                                            action("Move robot arm to desired location")])]),
+    sequence("Phase 2", [action("Pick the screw")]),
+]))
+
+NAV2 = """<root main_tree_to_execute="MainTree">
+  <BehaviorTree ID="MainTree">
+    <PipelineSequence name="NavigateWithReplanning">
+      <RateController hz="1.0">
+        <ComputePathToPose goal="{goal}" path="{path}" planner_id="GridBased"/>
+      </RateController>
+      <FollowPath path="{path}" controller_id="FollowPath"/>
+    </PipelineSequence>
+  </BehaviorTree>
+</root>
+"""
+
+
+@pytest.fixture()
+def files(tmp_path: Path) -> dict[str, Path]:
+    tree_json = write_tree(tmp_path / "tree.json", TREE)
+    nav = tmp_path / "nav.xml"
+    nav.write_text(NAV2)
+    return {"json": tree_json, "nav": nav, "dir": tmp_path}
+
+
+def test_export_every_text_format_to_stdout(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    for fmt in ("json", "xml", "txt", "ascii", "dot"):
+        assert main(["export", str(files["json"]), "--to", fmt]) == 0
+        out = capsys.readouterr().out
+        if fmt == "json":
+            assert loads(out) == TREE
+        elif fmt == "xml":
+            assert load_in_btcpp(out) == "SUCCESS"
+        elif fmt == "txt":
+            assert parse(out) == [["Place the desktop on a flat surface",
+                                   "Move robot arm to desired location"], ["Pick the screw"]]
+        elif fmt == "ascii":
+            assert "Condition: if reaches desired location" in out
+        else:
+            assert out.startswith('digraph "Desktop assembly"')
+
+
+def test_xml_to_json_and_portable(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    out_json = files["dir"] / "nav.json"
+    assert main(["export", str(files["nav"]), "-o", str(out_json)]) == 0
+    doc = json.loads(out_json.read_text())
+    assert doc["root"]["type"] == "PipelineSequence"
+    assert main(["export", str(out_json), "--to", "xml", "--portable"]) == 0
+    portable = capsys.readouterr().out
+    assert '_localbt_type="PipelineSequence"' in portable
+    assert load_in_btcpp(portable) == "SUCCESS"
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")
+def test_export_pictures_to_files(files) -> None:  # type: ignore[no-untyped-def]
+    svg, png = files["dir"] / "t.svg", files["dir"] / "t.png"
+    assert main(["export", str(files["json"]), "-o", str(svg)]) == 0
+    assert main(["export", str(files["json"]), "--to", "png", "-o", str(png)]) == 0
+    assert b"<svg" in svg.read_bytes()
+    assert png.read_bytes().startswith(b"\x89PNG")
+
+
+def test_export_usage_errors(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["export", str(files["json"])]) == 2
+    assert "say which format with --to" in capsys.readouterr().err
+    assert main(["export", str(files["json"]), "--to", "txt", "--portable"]) == 2
+    assert "--portable only applies to --to xml" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("engine", ["pytrees", "btcpp"])
+def test_tick_prints_the_trace(files, capsys, engine: str) -> None:  # type: ignore[no-untyped-def]
+    assert main(["tick", str(files["json"]), "--engine", engine]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines == [
+        "SUCCESS  Place the desktop on a flat surface",
+        "FAILURE  if reaches desired location",
+        "SUCCESS  Move robot arm to desired location",
+        "SUCCESS  Pick the screw",
+        "SUCCESS after 1 tick",
+    ]
+    assert main(["tick", str(files["nav"]), "--engine", engine, "--conditions", "success"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "SUCCESS after 1 tick"
+
+
+def test_validate_ok_and_errors_are_one_line(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["validate", str(files["json"])]) == 0
+    out = capsys.readouterr().out
+    assert out == f"{files['json']}: OK (localbt.tree/1, 8 nodes, depth 4)\n"
+    assert main(["validate", str(files["nav"])]) == 0
+    assert "OK (BehaviorTree.CPP XML, 4 nodes, depth 3)" in capsys.readouterr().out
+    broken = files["dir"] / "broken.xml"
+    broken.write_text(NAV2.replace("</PipelineSequence>", ""))
+    assert main(["validate", str(broken)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"localbt: error: {broken}:9:")
+    assert err.count("\n") == 1
+    bad_json = files["dir"] / "bad.json"
+    bad_json.write_text('{"format": "localbt.tree/1", "task": "x", "root": {"type": "Sequence",'
+                        ' "name": "x", "children": []}}')
+    assert main(["validate", str(bad_json)]) == 1
+    assert "root: Sequence has no children" in capsys.readouterr().err
+
+
+def test_real_process(files) -> None:  # type: ignore[no-untyped-def]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    done = subprocess.run(
+        [sys.executable, "-m", "localbt", "export", str(files["nav"]), "--to", "txt"],
+        capture_output=True, text=True, env=env, cwd=files["dir"], timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout == "Phase 1.\nStep 1. ComputePathToPose.\nPhase 2.\nStep 1. FollowPath.\n"
+    missing = subprocess.run(
+        [sys.executable, "-m", "localbt", "validate", "nothere.json"],
+        capture_output=True, text=True, env=env, cwd=files["dir"], timeout=120,
+    )
+    assert missing.returncode == 1
+    assert missing.stderr == "localbt: error: nothere.json: no such file\n"
+    assert "Traceback" not in missing.stderr

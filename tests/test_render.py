@@ -1,0 +1,70 @@
+"""Pictures: the terminal drawing, deterministic dot text, real SVG/PNG through Graphviz."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from localbt.errors import ExportError
+from localbt.export.render import ascii_tree, render_image, to_dot
+from localbt.tree import Node, TaskTree, action, condition, fallback, sequence
+
+TREE = TaskTree("Desk", sequence("Desk", [
+    sequence("Phase 1", [action('Place the "desktop"'),
+                         fallback("Reach", [condition("if reached"), action("Move the arm")])]),
+    Node("RateController", "RateController", (action("Go", id="FollowPath",
+                                                    ports=(("path", "{path}"),)),),
+         ports=(("hz", "1.0"),)),
+]))
+
+
+def test_ascii_tree_shows_structure_ids_and_ports() -> None:
+    assert ascii_tree(TREE, unicode=False) == (
+        "Sequence: Desk\n"
+        "|-- Sequence: Phase 1\n"
+        '|   |-- Action: Place the "desktop"\n'
+        "|   `-- Fallback: Reach\n"
+        "|       |-- Condition: if reached\n"
+        "|       `-- Action: Move the arm\n"
+        "`-- RateController (hz=1.0)\n"
+        "    `-- Action: Go [FollowPath] (path={path})\n"
+    )
+    assert "└── " in ascii_tree(TREE)
+
+
+def test_dot_text_is_deterministic_and_parses_in_graphviz() -> None:
+    dot = to_dot(TREE)
+    assert dot == to_dot(TREE)
+    assert dot.startswith('digraph "Desk" {')
+    assert 'n2 [label="Action\\nPlace the \\"desktop\\"", shape=ellipse' in dot
+    assert dot.count(" -> ") == 7  # one edge per non-root node
+    if shutil.which("dot") is None:
+        pytest.skip("Graphviz is not installed")
+    check = subprocess.run(["dot", "-Tcanon"], input=dot.encode(), capture_output=True)
+    assert check.returncode == 0, check.stderr
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")
+def test_svg_and_png_through_graphviz() -> None:
+    svg = render_image(TREE, "svg")
+    assert b"<svg" in svg and b"Move the arm" in svg
+    png = render_image(TREE, "png")
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 1000
+
+
+def test_missing_graphviz_is_a_clear_error(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.delenv("LOCALBT_DOT", raising=False)
+    with pytest.raises(ExportError, match="Graphviz's 'dot' program is not installed"):
+        render_image(TREE, "svg")
+    monkeypatch.setenv("LOCALBT_DOT", str(tmp_path / "nodot"))
+    with pytest.raises(ExportError, match="is not an executable file"):
+        render_image(TREE, "png")
+
+
+def test_unknown_picture_format() -> None:
+    with pytest.raises(ExportError, match="'gif' is not one of svg, png"):
+        render_image(TREE, "gif")
