@@ -1,0 +1,79 @@
+"""``localbt models``: list, locate, verify and prepare the GGUF models."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.group("models")
+def models() -> None:
+    """The packaged models (presets) and your own GGUF files in models/."""
+
+
+@models.command("list")
+def list_cmd() -> None:
+    """Presets and models/*.gguf, with prompting style, size and whether the file is there."""
+    from localbt import models as m
+
+    default = m.default_name()
+    rows: list[tuple[str, ...]] = []
+    for p in m.presets():
+        try:
+            path = m.preset_path(p, create=False)
+            where = str(path) if path.is_file() else "not prepared (run `localbt models prepare`)"
+            size = f"{path.stat().st_size / 1e6:.0f} MB" if path.is_file() else "-"
+        except Exception as exc:  # noqa: BLE001 - a missing package is a row, not a failure
+            where, size = str(exc), "-"
+        mark = "*" if p.name == default else " "
+        rows.append((f"{mark}{p.name}", p.prompting, size, p.licence.split(" (")[0], where))
+    for path in m.user_models():
+        mark = "*" if path.stem == default else " "
+        rows.append((f"{mark}{path.stem}", m.guess_prompting(path),
+                     f"{path.stat().st_size / 1e6:.0f} MB", "(your file)", str(path)))
+    header = ("name", "prompting", "size", "licence", "file")
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(4)]
+    click.echo("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[4])
+    for r in rows:
+        click.echo("  ".join(c.ljust(w) for c, w in zip(r, widths)) + "  " + r[4])
+    click.echo("(* = default)")
+
+
+@models.command("path")
+@click.argument("name", required=False)
+def path_cmd(name: str | None) -> None:
+    """Print the GGUF path of the default (or named) model as the last line."""
+    from localbt import models as m
+
+    model = m.resolve(name)
+    click.echo(str(model.path))
+
+
+@models.command("verify")
+def verify_cmd() -> None:
+    """Check the sha256 of every packaged model (re-hashing the files)."""
+    from localbt import models as m
+    from localbt.errors import ModelError
+
+    bad = 0
+    for p in m.presets():
+        try:
+            model = m.resolve(p.name, create=False)
+            digest = m.verify(model, fresh=True)
+            click.echo(f"ok       {p.name}  {digest}")
+        except ModelError as exc:
+            bad += 1
+            click.echo(f"FAILED   {p.name}: {exc}")
+    for path in m.user_models():
+        click.echo(f"unknown  {path.stem}  {m.file_sha256(path, fresh=True)} (no recorded sha256)")
+    if bad:
+        raise ModelError(f"{bad} model(s) failed verification")
+
+
+@models.command("prepare")
+@click.option("--fresh", is_flag=True, help="Re-hash files even when their check is remembered.")
+def prepare_cmd(fresh: bool) -> None:
+    """Assemble or locate every packaged model and verify it (quick once done)."""
+    from localbt import models as m
+
+    for model, digest in m.prepare(fresh=fresh):
+        click.echo(f"ready  {model.name}  {digest[:16]}  {model.path}")

@@ -1,0 +1,99 @@
+"""The decoder contract: what every language-model backend gives the rest of localbt.
+
+A decoder turns a prompt into text, optionally constrained by a GBNF grammar, and keeps a record
+of every call (``decoder.calls``) so that a run can write ``calls.jsonl`` and ``--verbose`` can
+show what the model saw and said. Backends: ``llama.LlamaDecoder`` (real GGUF models) and
+``fake.FakeDecoder`` (scripted, for tests).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+#: Why a completion ended: the grammar (or a stop string / end-of-text) closed it, or the token
+#: budget ran out.
+FINISH_STOP = "stop"
+FINISH_LENGTH = "length"
+
+
+@dataclass(frozen=True)
+class Completion:
+    """One model answer and what it cost."""
+
+    text: str
+    prompt_tokens: int
+    completion_tokens: int
+    seconds: float
+    finish_reason: str = FINISH_STOP
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """Repetition control handed to llama.cpp; temperature is always 0 (greedy).
+
+    ``frequency_penalty`` 0.2 is the paper's setting (section 4.1); ``repeat_penalty`` 1.0 and
+    ``presence_penalty`` 0.0 mean "off" in llama.cpp.
+    """
+
+    frequency_penalty: float = 0.2
+    presence_penalty: float = 0.0
+    repeat_penalty: float = 1.0
+
+    def to_json(self) -> dict[str, float]:
+        return asdict(self)
+
+
+@dataclass
+class CallRecord:
+    """Everything about one LLM call, as written to ``calls.jsonl``."""
+
+    purpose: str
+    prompt: str
+    output: str
+    prompt_tokens: int
+    completion_tokens: int
+    seconds: float
+    grammar_sha256: str | None
+    model: str
+    finish_reason: str = FINISH_STOP
+    max_tokens: int | None = None
+    sampling: dict[str, float] = field(default_factory=dict)
+    grammar: str | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict; the grammar text itself is left out (its sha256 identifies it)."""
+        data = asdict(self)
+        data.pop("grammar", None)
+        data["seconds"] = round(self.seconds, 4)
+        return data
+
+
+def grammar_sha256(grammar: str | None) -> str | None:
+    return None if grammar is None else hashlib.sha256(grammar.encode("utf-8")).hexdigest()
+
+
+@runtime_checkable
+class Decoder(Protocol):
+    """A text generator; ``complete`` is greedy and appends one ``CallRecord`` to ``calls``.
+
+    ``prompt_style`` is ``"completion"`` (base models: the prompt is continued as is) or
+    ``"chat"`` (instruct models: the decoder wraps the prompt in the model's chat template).
+    """
+
+    model_id: str
+    prompt_style: str
+    calls: list[CallRecord]
+
+    def complete(
+        self,
+        prompt: str,
+        *,
+        grammar: str | None = None,
+        max_tokens: int,
+        stop: Sequence[str] = (),
+        purpose: str = "complete",
+        sampling: Sampling | None = None,
+    ) -> Completion: ...

@@ -1,0 +1,105 @@
+"""A scripted decoder for tests: answers come from a queue or a function, never from a model.
+
+It honours the contract of ``Decoder`` (records every call, reports token counts) so that code
+under test cannot tell it from a real one, except that it does not enforce the grammar: a test
+that wants to see what happens with a bad answer simply enqueues one.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Sequence
+
+from localbt.errors import DecodeError
+from localbt.llm.base import (
+    FINISH_LENGTH,
+    FINISH_STOP,
+    CallRecord,
+    Completion,
+    Sampling,
+    grammar_sha256,
+)
+
+
+def _count_tokens(text: str) -> int:
+    """A stand-in token count: whitespace-separated pieces (deterministic, good enough)."""
+    return len(text.split())
+
+
+class FakeDecoder:
+    """``FakeDecoder(["Phase 1.\\nStep 1. Pick it.\\n"])`` or ``FakeDecoder(lambda p: ...)``."""
+
+    prompt_style = "completion"
+
+    def __init__(
+        self,
+        responses: Sequence[str] | Callable[[str], str] = (),
+        *,
+        model_id: str = "fake",
+        prompt_style: str = "completion",
+    ) -> None:
+        self.model_id = model_id
+        self.prompt_style = prompt_style
+        self.calls: list[CallRecord] = []
+        self._fn: Callable[[str], str] | None = None
+        self._queue: deque[str] = deque()
+        if callable(responses):
+            self._fn = responses
+        else:
+            self._queue.extend(responses)
+
+    def enqueue(self, text: str) -> None:
+        """Add one scripted answer; answers are used first in, first out."""
+        self._queue.append(text)
+
+    def complete(
+        self,
+        prompt: str,
+        *,
+        grammar: str | None = None,
+        max_tokens: int,
+        stop: Sequence[str] = (),
+        purpose: str = "complete",
+        sampling: Sampling | None = None,
+    ) -> Completion:
+        if self._queue:
+            text = self._queue.popleft()
+        elif self._fn is not None:
+            text = self._fn(prompt)
+        else:
+            raise DecodeError(f"fake decoder has no scripted answer left for a {purpose!r} call")
+        for s in stop:
+            if s and s in text:
+                text = text[: text.index(s)]
+        finish = FINISH_STOP
+        pieces = text.split()
+        if len(pieces) > max_tokens:
+            # Mimic a budget cut: keep the first max_tokens pieces verbatim.
+            end = 0
+            for piece in pieces[:max_tokens]:
+                end = text.index(piece, end) + len(piece)
+            text, finish = text[:end], FINISH_LENGTH
+        completion = Completion(
+            text=text,
+            prompt_tokens=_count_tokens(prompt),
+            completion_tokens=_count_tokens(text),
+            seconds=0.0,
+            finish_reason=finish,
+        )
+        self.calls.append(
+            CallRecord(
+                purpose=purpose,
+                prompt=prompt,
+                output=text,
+                prompt_tokens=completion.prompt_tokens,
+                completion_tokens=completion.completion_tokens,
+                seconds=0.0,
+                grammar_sha256=grammar_sha256(grammar),
+                model=self.model_id,
+                finish_reason=finish,
+                max_tokens=max_tokens,
+                sampling=(sampling or Sampling()).to_json(),
+                grammar=grammar,
+            )
+        )
+        return completion

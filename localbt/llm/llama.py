@@ -1,0 +1,289 @@
+"""GGUF models through llama-cpp-python: greedy, seeded, grammar-constrained, every call recorded.
+
+The weights are loaded once per decoder (``models.load_decoder`` keeps one decoder per process).
+The context is sized from the prompt plus the answer's bound: it starts at ``MIN_CTX`` and the
+model is re-created with a larger context only when a request needs one. Every call starts from
+an empty KV cache, so an answer never depends on what was decoded before it (same prompt, same
+bytes, whatever the call order).
+
+The decode loop itself lives in ``_decode`` alone: it uses ``localbt.llm.fastdecode.greedy_decode``
+when that module is present (``LOCALBT_DECODE=llama`` forces llama-cpp-python's own
+``create_completion``), so a faster loop can be swapped in without touching anything else.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+from localbt import config
+from localbt.errors import DecodeError, ModelError
+from localbt.llm.base import (
+    FINISH_LENGTH,
+    FINISH_STOP,
+    CallRecord,
+    Completion,
+    Sampling,
+    grammar_sha256,
+)
+
+#: Smallest context a decoder is created with; grown in steps of ``CTX_STEP``.
+MIN_CTX = 2048
+CTX_STEP = 1024
+DECODE_ENV = "LOCALBT_DECODE"
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """llama.cpp prints its load log on fd 2 from C; keep the user's terminal clean."""
+    try:
+        fd = os.dup(2)
+    except OSError:  # pragma: no cover - no stderr at all
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+            yield
+    finally:
+        os.dup2(fd, 2)
+        os.close(fd)
+
+
+class LlamaDecoder:
+    """A loaded GGUF model. ``prompt_style`` "chat" wraps prompts in the model's chat template."""
+
+    def __init__(
+        self,
+        model_path: str | os.PathLike[str],
+        *,
+        model_id: str | None = None,
+        prompt_style: str = "completion",
+        threads: int | None = None,
+        sampling: Sampling | None = None,
+        seed: int = config.SEED,
+    ) -> None:
+        path = Path(model_path)
+        if not path.is_file():
+            raise ModelError(f"model file {path} does not exist")
+        if prompt_style not in ("completion", "chat"):
+            raise ModelError(f"prompt style {prompt_style!r} must be 'completion' or 'chat'")
+        self.path = path
+        self.model_id = model_id or path.stem
+        self.prompt_style = prompt_style
+        self.threads = threads if threads is not None else config.threads()
+        self.sampling = sampling or Sampling()
+        self.seed = seed
+        self.calls: list[CallRecord] = []
+        self._llama: Any = None
+        self._n_ctx = 0
+        self._n_ctx_train = 0
+        self._chat: Any = None
+        self._load(MIN_CTX)
+
+    # --- loading -----------------------------------------------------------------------------
+
+    def _load(self, n_ctx: int) -> None:
+        try:
+            import llama_cpp
+        except ImportError as exc:  # pragma: no cover - set-up problem
+            raise ModelError(f"llama-cpp-python is missing ({exc}); run `make setup`") from exc
+        self._llama = None  # free the old context first
+        try:
+            with _quiet_stderr():
+                llama = llama_cpp.Llama(
+                    model_path=str(self.path),
+                    n_ctx=n_ctx,
+                    n_batch=512,
+                    n_threads=self.threads,
+                    n_threads_batch=self.threads,
+                    seed=self.seed,
+                    verbose=False,
+                    logits_all=False,
+                    use_mmap=True,
+                )
+        except (ValueError, RuntimeError, OSError) as exc:
+            raise ModelError(f"cannot load model {self.path}: not a usable GGUF ({exc})") from exc
+        self._llama = llama
+        self._n_ctx = llama.n_ctx()
+        self._n_ctx_train = int(llama._model.n_ctx_train())
+        if self.prompt_style == "chat" and self._chat is None:
+            self._chat = self._chat_formatter(llama)
+
+    def _chat_formatter(self, llama: Any) -> Any:
+        from llama_cpp.llama_chat_format import Jinja2ChatFormatter
+
+        template = llama.metadata.get("tokenizer.chat_template")
+        if not template:
+            raise ModelError(f"model {self.path.name} has no chat template; prompt it as 'completion'")
+
+        def token_text(key: str) -> str:
+            tid = llama.metadata.get(key)
+            if tid is None:
+                return ""
+            return llama._model.token_get_text(int(tid))
+
+        return Jinja2ChatFormatter(
+            template=template,
+            eos_token=token_text("tokenizer.ggml.eos_token_id"),
+            bos_token=token_text("tokenizer.ggml.bos_token_id"),
+            add_generation_prompt=True,
+        )
+
+    def _ensure_ctx(self, needed: int) -> None:
+        if needed <= self._n_ctx:
+            return
+        # Never beyond the model's training context: there the budget shrinks instead, and a
+        # cut answer keeps its complete prefix (generate.read_answer).
+        limit = max(self._n_ctx_train or needed, MIN_CTX)
+        size = min(max(MIN_CTX, -(-needed // CTX_STEP) * CTX_STEP), limit)
+        if size > self._n_ctx:
+            self._load(size)
+
+    # --- prompting ---------------------------------------------------------------------------
+
+    def format_prompt(self, prompt: str) -> str:
+        """The exact text the model sees: the prompt itself, or the chat-templated user turn."""
+        if self.prompt_style != "chat":
+            return prompt
+        result = self._chat(messages=[{"role": "user", "content": prompt}])
+        return str(result.prompt)
+
+    def tokenize(self, text: str) -> list[int]:
+        special = self.prompt_style == "chat"
+        return list(self._llama.tokenize(text.encode("utf-8"), add_bos=True, special=special))
+
+    # --- decoding ----------------------------------------------------------------------------
+
+    def complete(
+        self,
+        prompt: str,
+        *,
+        grammar: str | None = None,
+        max_tokens: int,
+        stop: Sequence[str] = (),
+        purpose: str = "complete",
+        sampling: Sampling | None = None,
+    ) -> Completion:
+        if max_tokens < 1:
+            raise DecodeError(f"{purpose}: max_tokens must be at least 1, got {max_tokens}")
+        sampling = sampling or self.sampling
+        text_in = self.format_prompt(prompt)
+        tokens = self.tokenize(text_in)
+        needed = len(tokens) + max_tokens + 1
+        self._ensure_ctx(needed)
+        budget = max_tokens
+        if needed > self._n_ctx:
+            budget = self._n_ctx - len(tokens) - 1
+            if budget < 1:
+                raise DecodeError(
+                    f"{purpose}: the prompt ({len(tokens)} tokens) does not fit the context of "
+                    f"{self.model_id} ({self._n_ctx} tokens)"
+                )
+        start = time.perf_counter()
+        n_out, text, finish = self._decode(tokens, grammar, budget, stop, sampling)
+        seconds = time.perf_counter() - start
+        completion = Completion(
+            text=text,
+            prompt_tokens=len(tokens),
+            completion_tokens=n_out,
+            seconds=seconds,
+            finish_reason=finish,
+        )
+        self.calls.append(
+            CallRecord(
+                purpose=purpose,
+                prompt=text_in,
+                output=text,
+                prompt_tokens=len(tokens),
+                completion_tokens=n_out,
+                seconds=seconds,
+                grammar_sha256=grammar_sha256(grammar),
+                model=self.model_id,
+                finish_reason=finish,
+                max_tokens=budget,
+                sampling=sampling.to_json(),
+                grammar=grammar,
+            )
+        )
+        return completion
+
+    def check_grammar(self, grammar: str) -> None:
+        """Compile ``grammar`` against this model's vocabulary; ``DecodeError`` if llama.cpp
+        rejects it (``LlamaGrammar.from_string`` alone does not parse anything)."""
+        import llama_cpp
+
+        with _quiet_stderr():
+            sampler = llama_cpp.llama_sampler_init_grammar(
+                self._llama._model.vocab, grammar.encode("utf-8"), b"root"
+            )
+        if not sampler:
+            first = grammar.strip().splitlines()[0] if grammar.strip() else "<empty>"
+            raise DecodeError(f"llama.cpp rejected the GBNF grammar starting {first[:60]!r}")
+        llama_cpp.llama_sampler_free(sampler)
+
+    def _compile(self, grammar: str) -> Any:
+        from llama_cpp import LlamaGrammar
+
+        self.check_grammar(grammar)
+        return LlamaGrammar.from_string(grammar, verbose=False)
+
+    def _decode(
+        self,
+        tokens: list[int],
+        grammar: str | None,
+        max_tokens: int,
+        stop: Sequence[str],
+        sampling: Sampling,
+    ) -> tuple[int, str, str]:
+        """The one decode loop: greedy from an empty cache. Returns (tokens out, text, finish)."""
+        llama = self._llama
+        llama.reset()
+        if os.environ.get(DECODE_ENV, "auto") != "llama":
+            try:
+                from localbt.llm.fastdecode import greedy_decode
+            except ModuleNotFoundError as exc:
+                if exc.name != "localbt.llm.fastdecode":
+                    raise
+            else:
+                out, text, finish = greedy_decode(
+                    llama,
+                    tokens,
+                    grammar,
+                    max_tokens,
+                    stop,
+                    frequency_penalty=sampling.frequency_penalty,
+                    presence_penalty=sampling.presence_penalty,
+                    repeat_penalty=sampling.repeat_penalty,
+                )
+                return len(out), text, finish
+        compiled = self._compile(grammar) if grammar is not None else None
+        # Every sampling parameter is set: create_completion's defaults sample at 0.8 and cut
+        # with top-k/top-p/min-p; at temperature 0 the choice is the arg-max either way.
+        result = llama.create_completion(
+            prompt=tokens,
+            max_tokens=max_tokens,
+            temperature=0.0,
+            top_p=1.0,
+            min_p=0.0,
+            typical_p=1.0,
+            top_k=0,
+            tfs_z=1.0,
+            mirostat_mode=0,
+            frequency_penalty=sampling.frequency_penalty,
+            presence_penalty=sampling.presence_penalty,
+            repeat_penalty=sampling.repeat_penalty,
+            seed=self.seed,
+            stop=list(stop),
+            grammar=compiled,
+            logit_bias=None,
+            stream=False,
+            echo=False,
+        )
+        choice = result["choices"][0]
+        finish = FINISH_LENGTH if choice.get("finish_reason") == "length" else FINISH_STOP
+        return int(result["usage"]["completion_tokens"]), str(choice["text"]), finish
