@@ -1,0 +1,292 @@
+"""Knowledge-base files: one ``localbt.tree/1`` JSON document per entry in a folder.
+
+Why files and not a database: every entry is reviewable in a diff, and a user extends the KB by
+dropping a file in. Loading is strict, because a broken source tree silently degrades every
+generation that retrieves it: each problem is reported with the file and position (JSON) or the
+field/node path (schema), duplicate ids are refused, and an empty folder is an error, not an
+empty result.
+
+Every entry must be a 3-layer Phase-Step tree (root Sequence -> phase Sequences -> Actions),
+because that is what the Phase-Step prompt can show. Imported deep trees keep their full tree
+under the extra key ``"full_tree"`` (see ``localbt.kb.importer``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from localbt.config import default_kb_dir
+from localbt.errors import KBError, LocalBTError
+from localbt.fsutil import atomic_write_text
+from localbt.tree import Node, SourceRef, TaskTree, is_three_layer, validate
+
+TREE_FORMAT = "localbt.tree/1"
+
+#: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
+ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+
+#: Domains are short slugs too (``assembly``, ``cooking``, ...).
+DOMAIN_PATTERN = ID_PATTERN
+
+
+@dataclass(frozen=True)
+class KnowledgeBase:
+    """The loaded KB: entries sorted by id, the file each came from, and a content hash.
+
+    ``content_hash`` covers every entry file's bytes (in id order), so a persisted index can tell
+    whether it is stale.
+    """
+
+    path: Path
+    entries: dict[str, TaskTree]
+    files: dict[str, Path]
+    content_hash: str
+    _domains: tuple[str, ...] = field(default=(), repr=False)
+
+    def get(self, entry_id: str) -> TaskTree:
+        """The entry called ``entry_id``; ``KBError`` names the KB folder when it is unknown."""
+        try:
+            return self.entries[entry_id]
+        except KeyError:
+            raise KBError(
+                f"no entry {entry_id!r} in the knowledge base {self.path}"
+                f" ({len(self.entries)} entries; try `localbt kb list`)"
+            ) from None
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def __iter__(self) -> Iterator[TaskTree]:
+        return iter(self.entries.values())
+
+    @property
+    def ids(self) -> list[str]:
+        return list(self.entries)
+
+    @property
+    def domains(self) -> tuple[str, ...]:
+        """The distinct domains, sorted."""
+        return self._domains
+
+    def source_ref(self, entry_id: str, score: float | None = None) -> SourceRef:
+        """What a generated tree records about the source it was prompted with."""
+        entry = self.get(entry_id)
+        return SourceRef(id=entry_id, task=entry.task, score=score)
+
+
+# --- reading --------------------------------------------------------------------------------
+
+
+def load_kb(path: str | Path | None = None) -> KnowledgeBase:
+    """Read every ``*.json`` file of the KB folder (default: the shipped ``kb/``)."""
+    folder = Path(path) if path is not None else default_kb_dir()
+    if not folder.exists():
+        raise KBError(f"knowledge base folder {folder} does not exist")
+    if not folder.is_dir():
+        raise KBError(f"knowledge base {folder} is not a folder")
+    files = sorted(p for p in folder.glob("*.json") if p.is_file() and not p.name.startswith("."))
+    if not files:
+        raise KBError(
+            f"knowledge base {folder} is empty: no *.json entries"
+            " (add one with `localbt kb add FILE` or `localbt kb import PATH`)"
+        )
+    entries: dict[str, TaskTree] = {}
+    where: dict[str, Path] = {}
+    raw: dict[str, bytes] = {}
+    for file in files:
+        data = file.read_bytes()
+        tree = parse_entry(data, file)
+        assert tree.id is not None
+        if tree.id in entries:
+            raise KBError(
+                f"{file}: duplicate entry id {tree.id!r} (also in {where[tree.id].name})"
+            )
+        entries[tree.id] = tree
+        where[tree.id] = file
+        raw[tree.id] = data
+    order = sorted(entries)
+    digest = hashlib.sha256()
+    for entry_id in order:
+        digest.update(entry_id.encode("utf-8") + b"\0" + raw[entry_id] + b"\0")
+    domains = tuple(sorted({e.domain for e in entries.values() if e.domain}))
+    return KnowledgeBase(
+        path=folder,
+        entries={i: entries[i] for i in order},
+        files={i: where[i] for i in order},
+        content_hash=digest.hexdigest(),
+        _domains=domains,
+    )
+
+
+def kb_from_entries(entries: Iterable[TaskTree], path: str | Path = "<memory>") -> KnowledgeBase:
+    """An in-memory KB (imports, benchmarks); hashed over the canonical entry texts."""
+    trees: dict[str, TaskTree] = {}
+    for tree in entries:
+        if not tree.id:
+            raise KBError(f"{path}: entry for task {tree.task!r} has no id")
+        if tree.id in trees:
+            raise KBError(f"{path}: duplicate entry id {tree.id!r}")
+        trees[tree.id] = tree
+    if not trees:
+        raise KBError(f"knowledge base {path} is empty")
+    order = sorted(trees)
+    digest = hashlib.sha256()
+    for entry_id in order:
+        text = dumps_entry(trees[entry_id]).encode("utf-8")
+        digest.update(entry_id.encode("utf-8") + b"\0" + text + b"\0")
+    return KnowledgeBase(
+        path=Path(path),
+        entries={i: trees[i] for i in order},
+        files={},
+        content_hash=digest.hexdigest(),
+        _domains=tuple(sorted({t.domain for t in trees.values() if t.domain})),
+    )
+
+
+def parse_entry(data: bytes | str, file: Path | str) -> TaskTree:
+    """One KB entry from its file content; every problem becomes a ``KBError`` naming ``file``."""
+    file = Path(file)
+    text = data.decode("utf-8", errors="strict") if isinstance(data, bytes) else data
+    tree = _loads_tree(text, str(file))
+    entry_id = tree.id if tree.id is not None else file.stem
+    if not isinstance(entry_id, str) or not ID_PATTERN.match(entry_id):
+        raise KBError(f"{file}: field 'id': {entry_id!r} is not a lowercase-hyphen slug")
+    if not tree.domain or not isinstance(tree.domain, str):
+        raise KBError(f"{file}: field 'domain': missing (a short slug such as 'assembly')")
+    if not DOMAIN_PATTERN.match(tree.domain):
+        raise KBError(f"{file}: field 'domain': {tree.domain!r} is not a lowercase-hyphen slug")
+    if not tree.task.strip():
+        raise KBError(f"{file}: field 'task': empty")
+    try:
+        validate(tree.root)
+    except LocalBTError as exc:
+        raise KBError(f"{file}: {exc}") from None
+    if not is_three_layer(tree.root):
+        raise KBError(
+            f"{file}: field 'root': not a 3-layer Phase-Step tree (root Sequence -> phase"
+            " Sequences -> Action steps); import deep trees with `localbt kb import`"
+        )
+    if tree.id != entry_id:
+        tree = TaskTree(
+            task=tree.task,
+            root=tree.root,
+            source=tree.source,
+            id=entry_id,
+            domain=tree.domain,
+            description=tree.description,
+            extra=tree.extra,
+        )
+    return tree
+
+
+def _loads_tree(text: str, source: str) -> TaskTree:
+    """Parse ``localbt.tree/1`` JSON with the shared reader, turning its errors into KBError."""
+    try:
+        from localbt.export import treejson
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("localbt.export", "localbt.export.treejson"):
+            raise
+        return _loads_minimal(text, source)
+    try:
+        return treejson.loads(text, source=source)
+    except KBError:
+        raise
+    except LocalBTError as exc:
+        raise KBError(str(exc)) from None
+
+
+def _loads_minimal(text: str, source: str) -> TaskTree:
+    """Fallback reader used only while ``localbt.export.treejson`` is absent."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise KBError(f"{source}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    if not isinstance(doc, dict):
+        raise KBError(f"{source}: expected a JSON object, got {type(doc).__name__}")
+    if doc.get("format") != TREE_FORMAT:
+        got = doc.get("format")
+        raise KBError(f"{source}: field 'format': expected {TREE_FORMAT!r}, got {got!r}")
+    for key in ("task",):
+        if not isinstance(doc.get(key), str):
+            raise KBError(f"{source}: field {key!r}: missing or not a string")
+    for key in ("id", "domain", "description"):
+        if key in doc and doc[key] is not None and not isinstance(doc[key], str):
+            raise KBError(f"{source}: field {key!r}: not a string")
+    if not isinstance(doc.get("root"), dict):
+        raise KBError(f"{source}: field 'root': missing or not an object")
+    root = _node_minimal(doc["root"], source, "root")
+    known = {"format", "task", "id", "domain", "description", "source", "root"}
+    return TaskTree(
+        task=doc["task"],
+        root=root,
+        id=doc.get("id"),
+        domain=doc.get("domain"),
+        description=doc.get("description"),
+        extra={k: v for k, v in doc.items() if k not in known},
+    )
+
+
+def _node_minimal(obj: Any, source: str, path: str) -> Node:
+    if not isinstance(obj, dict):
+        raise KBError(f"{source}: {path}: node is not an object")
+    kind, name = obj.get("type"), obj.get("name")
+    if not isinstance(kind, str) or not isinstance(name, str):
+        raise KBError(f"{source}: {path}: field 'type'/'name' missing or not a string")
+    kids = obj.get("children", [])
+    if not isinstance(kids, list):
+        raise KBError(f"{source}: {path}: field 'children' is not a list")
+    children = []
+    for i, child in enumerate(kids, 1):
+        label = child.get("name", f"#{i}") if isinstance(child, dict) else f"#{i}"
+        children.append(_node_minimal(child, source, f"{path}/{label}"))
+    return Node(type=kind, name=name, children=tuple(children))
+
+
+# --- writing --------------------------------------------------------------------------------
+
+
+def dumps_entry(tree: TaskTree) -> str:
+    """The canonical file text of an entry (the shared JSON writer, one trailing newline)."""
+    try:
+        from localbt.export import treejson
+    except ModuleNotFoundError as exc:
+        if exc.name not in ("localbt.export", "localbt.export.treejson"):
+            raise
+        return _dumps_minimal(tree)
+    text = treejson.dumps(tree)
+    return text if text.endswith("\n") else text + "\n"
+
+
+def _dumps_minimal(tree: TaskTree) -> str:
+    def node(n: Node) -> dict[str, Any]:
+        out: dict[str, Any] = {"type": n.type, "name": n.name}
+        if n.children:
+            out["children"] = [node(c) for c in n.children]
+        return out
+
+    doc: dict[str, Any] = {"format": TREE_FORMAT, "id": tree.id, "task": tree.task}
+    doc["domain"] = tree.domain
+    if tree.description:
+        doc["description"] = tree.description
+    doc["source"] = None
+    doc["root"] = node(tree.root)
+    doc.update(dict(tree.extra))
+    return json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
+
+
+def save_entry(folder: str | Path, tree: TaskTree, *, overwrite: bool = False) -> Path:
+    """Write ``tree`` as ``<folder>/<id>.json`` atomically, after checking it loads back."""
+    if not tree.id:
+        raise KBError(f"entry for task {tree.task!r} has no id")
+    target = Path(folder) / f"{tree.id}.json"
+    if target.exists() and not overwrite:
+        raise KBError(f"{target}: entry {tree.id!r} already exists (use --force to replace it)")
+    text = dumps_entry(tree)
+    parse_entry(text, target)  # refuse to write what load_kb would refuse to read
+    return atomic_write_text(target, text)
