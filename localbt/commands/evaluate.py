@@ -1,0 +1,129 @@
+"""``localbt eval``: the paper's ablation with local models, and the measures beyond it."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import click
+
+from localbt.errors import UsageError
+
+
+def _parse_setting(raw: str) -> tuple[str, object]:
+    key, sep, value = raw.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key:
+        raise UsageError(f"--set {raw!r}: expected KEY=VALUE (e.g. frequency_penalty=0.5)")
+    text = value.strip()
+    if "," in text or ".." in text:
+        parts = [p for p in text.replace("..", ",").split(",") if p.strip()]
+        try:
+            return key, tuple(int(p) for p in parts)
+        except ValueError:
+            raise UsageError(f"--set {raw!r}: a range is two whole numbers, e.g. 3,3") from None
+    low = text.lower()
+    if low in {"true", "false"}:
+        return key, low == "true"
+    try:
+        return key, int(text)
+    except ValueError:
+        pass
+    try:
+        return key, float(text)
+    except ValueError:
+        raise UsageError(f"--set {raw!r}: {text!r} is not a number or true/false") from None
+
+
+def _settings(pairs: tuple[str, ...]) -> object | None:
+    if not pairs:
+        return None
+    from dataclasses import fields, replace
+
+    from localbt.generate import GenerationSettings
+
+    base = GenerationSettings()
+    known = {f.name for f in fields(base)}
+    changes = {}
+    for raw in pairs:
+        key, value = _parse_setting(raw)
+        if key not in known:
+            raise UsageError(f"--set {key}: unknown setting; known: {', '.join(sorted(known))}")
+        changes[key] = value
+    return replace(base, **changes)
+
+
+@click.command("eval")
+@click.option("--tasks", "tasks_file", type=click.Path(dir_okay=False, path_type=Path),
+              help="Targets file: '<domain><TAB><task>' lines (default: the shipped 30).")
+@click.option("--prompts", default="ps-none,ps-wheel,ps-desktop,auto", show_default=True,
+              help="Comma list of ps-none, ps-wheel, ps-desktop, auto, auto-kN (best of N).")
+@click.option("--models", default=None,
+              help="Comma list of model names or GGUF paths (default: the default model).")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("eval-out"), show_default=True, help="Folder for the results.")
+@click.option("--limit", type=click.IntRange(min=1), default=None,
+              help="Only the first N targets of the file.")
+@click.option("--sample", type=click.IntRange(min=1), default=None,
+              help="Only N targets spread evenly over the file (all domains), after --limit.")
+@click.option("--determinism", type=click.IntRange(min=0), default=3, show_default=True,
+              help="Jobs per model run a second time to check identical output.")
+@click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
+              help="Generation setting, e.g. --set frequency_penalty=0.5 --set steps=3,3.")
+@click.option("--holdout", is_flag=True,
+              help="auto/auto-kN never pick a KB entry whose task is the target itself.")
+@click.option("--threads", type=click.IntRange(min=1), default=None, help="Decoder threads.")
+@click.option("--quiet", is_flag=True, help="No progress lines on stderr.")
+def eval_cmd(
+    tasks_file: Path | None,
+    prompts: str,
+    models: str | None,
+    out_dir: Path,
+    limit: int | None,
+    sample: int | None,
+    determinism: int,
+    settings: tuple[str, ...],
+    holdout: bool,
+    threads: int | None,
+    quiet: bool,
+) -> None:
+    """Reproduce the paper's ablation (Tables 4 and 5) and measure quality beyond it."""
+    from localbt import evaluate
+    from localbt.models import load_decoder
+
+    tasks = evaluate.read_tasks(tasks_file)
+    if limit is not None:
+        tasks = tasks[:limit]
+    if sample is not None:
+        tasks = evaluate.spread(tasks, sample)
+    prompt_names = evaluate.parse_prompts(prompts)
+    names = [m.strip() for m in models.split(",") if m.strip()] if models else [None]
+    ctx = evaluate.Context(settings=_settings(settings), holdout=holdout)
+    decoders = [load_decoder(name, threads=threads) for name in names]
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log = out_dir / "progress.jsonl"
+    log.write_text("", encoding="utf-8")
+
+    def progress(r: evaluate.TreeResult) -> None:
+        # One line per finished tree, so a long run that is stopped still leaves its figures.
+        with log.open("a", encoding="utf-8") as fh:
+            fh.write(json.dumps(r.to_json(), sort_keys=True) + "\n")
+        if quiet:
+            return
+        m = r.measures
+        state = "ok" if r.parse_ok else f"FAILED ({r.error})"
+        click.echo(
+            f"{r.model} {r.prompt} {r.task_id}: {state} R={m.get('R', 0) or 0:.2f} "
+            f"N={m.get('N_total')} copy={m.get('source_copy_rate')} "
+            f"dup={m.get('duplicate_step_rate')} {r.seconds:.1f}s",
+            err=True,
+        )
+        sys.stderr.flush()
+
+    report = evaluate.run_eval(tasks, prompt_names, decoders, ctx=ctx,
+                               determinism_sample=determinism, progress=progress)
+    written = evaluate.write_outputs(report, out_dir)
+    click.echo(evaluate.markdown(report))
+    click.echo(f"wrote {', '.join(str(p) for p in written.values())}")

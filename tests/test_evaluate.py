@@ -1,0 +1,198 @@
+"""The evaluation runner end to end with a scripted decoder: prompts, measures, outputs."""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from localbt import evaluate
+from localbt.errors import FormatError, UsageError
+from localbt.llm.fake import FakeDecoder
+from localbt.metrics import structure_ratio
+
+TASKS = """# comment
+assembly\tDesk assembly
+cooking\tMake coffee with coffee machine in 3 phases
+
+cleaning\tWash the dishes
+"""
+
+FREE_TEXT = """Here is a behavior tree:
+1. Unpack the desk parts
+2. Attach the legs to the tabletop
+3. Tighten the bolts
+"""
+
+
+def _answer(prompt: str) -> str:
+    """A scripted model: free text for PS-none, a Phase-Step answer naming the target otherwise."""
+    if prompt.startswith("Generate a"):
+        return FREE_TEXT
+    target = re.findall(r"Target Task: (.*)", prompt)[-1]
+    word = target.split()[0].lower()
+    n = 3 if "in 3 phases" in target else 2
+    phases = []
+    for i in range(1, n + 1):
+        phases.append(f"Phase {i}.\nStep 1. Pick the {word} part {i};\n"
+                      f"Step 2. Attach the {word} part {i} to the {word} frame.\n")
+    return "".join(phases)
+
+
+def test_parse_tasks_and_errors(tmp_path: Path) -> None:
+    tasks = evaluate.parse_tasks(TASKS)
+    assert [(t.id, t.domain) for t in tasks] == [
+        ("01-desk-assembly", "assembly"),
+        ("02-make-coffee-with-coffee-machine-in-3-pha", "cooking"),
+        ("03-wash-the-dishes", "cleaning"),
+    ]
+    with pytest.raises(FormatError, match="no tasks"):
+        evaluate.parse_tasks("# nothing\n")
+    with pytest.raises(FormatError, match=r"<tasks>:1: domain"):
+        evaluate.parse_tasks("Bad Domain\tDesk\n")
+    with pytest.raises(FormatError, match="cannot read"):
+        evaluate.read_tasks(tmp_path / "missing.txt")
+
+
+def test_shipped_tasks_have_the_papers_mix() -> None:
+    tasks = evaluate.read_tasks()
+    counts = {d: sum(1 for t in tasks if t.domain == d) for d in evaluate.DOMAINS}
+    assert counts == {"assembly": 15, "packaging": 5, "cooking": 5, "cleaning": 5}
+    assert len({t.task for t in tasks}) == 30
+    assert len(evaluate.spread(tasks, 6)) == 6
+    assert {t.domain for t in evaluate.spread(tasks, 6)} == set(evaluate.DOMAINS)
+
+
+def test_parse_prompts() -> None:
+    assert evaluate.parse_prompts("ps-none, auto ,auto-k3") == ("ps-none", "auto", "auto-k3")
+    with pytest.raises(UsageError, match="unknown prompt 'ps-chair'"):
+        evaluate.parse_prompts("ps-chair")
+
+
+@pytest.mark.parametrize(
+    ("text", "shape"),
+    [
+        (FREE_TEXT, [0, 0, 0]),  # a plain list: 2 layers
+        ("Phase 1: Prepare\n- Pick the leg\n- Place the leg\nPhase 2: Join\n- Attach the leg\n",
+         [2, 1]),
+        ("1. Prepare\n   a) Pick the leg\n   b) Place the leg\n2. Join\n   a) Attach it\n", [2, 1]),
+        ('<BehaviorTree><Sequence><Action name="Pick cup"/><Action name="Place cup"/></Sequence>'
+         "</BehaviorTree>", [0, 0]),
+        ("Pick the cup and place it.", [0]),
+    ],
+)
+def test_free_text_parsing(text: str, shape: list[int]) -> None:
+    from localbt.metrics import phase_action_counts
+
+    root = evaluate.parse_free_text(text, "Desk assembly")
+    assert root is not None
+    assert phase_action_counts(root) == shape
+
+
+def test_free_text_with_nothing_is_none() -> None:
+    assert evaluate.parse_free_text("\n  \n", "t") is None
+
+
+@pytest.mark.encoder
+def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None:  # type: ignore[no-untyped-def]
+    tasks = evaluate.parse_tasks(TASKS)
+    decoder = FakeDecoder(_answer, model_id="fake-model")
+    ctx = evaluate.Context(encoder=encoder, tick=True)
+    report = evaluate.run_eval(tasks, ("ps-none", "ps-wheel", "ps-desktop", "auto"), [decoder],
+                               ctx=ctx, determinism_sample=2)
+    assert len(report.results) == 12
+    rows = {r["prompt"]: r for r in report.summary}
+    assert rows["ps-none"]["R"] == 0.0  # a plain list is a 2-layer tree
+    assert rows["ps-none"]["N_total"] == 3
+    assert rows["ps-wheel"]["R"] == 1.0 and rows["ps-wheel"]["parse_rate"] == 1.0
+    assert rows["ps-none"]["N_mate"] == 1.0  # "Attach the legs to the tabletop"
+    # Coffee asked "in 3 phases" and the script answers 3: compliance 1 over the one such task.
+    assert rows["ps-desktop"]["phase_compliance"] == 1.0
+    assert rows["ps-wheel"]["source_copy_rate"] == 0.0
+    assert rows["auto"]["tick_rate"] == 1.0
+    assert report.determinism["fake-model"] == {
+        "checked": 2, "identical": 2, "jobs": ["ps-none/01-desk-assembly",
+                                               "ps-wheel/01-desk-assembly"]}
+    auto = [r for r in report.results if r.prompt == "auto"]
+    assert all(r.tree is not None and r.tree.source is not None for r in auto)
+    assert all(structure_ratio(r.tree.root) == 1.0 for r in auto if r.tree)
+
+    written = evaluate.write_outputs(report, tmp_path / "out")
+    md = written["markdown"].read_text(encoding="utf-8")
+    assert "| PS-none prompt | 0.12 | 5.67 | 0.22 | 6.90 | 0.00 | 3.00 |" in md
+    assert "### Table 5" in md and "| PS-desktop prompt | 5.33 | 8.87 | 5.73 | 10.00 |" in md
+    data = json.loads(written["json"].read_text(encoding="utf-8"))
+    assert data["format"] == "localbt.eval/1" and len(data["trees"]) == 12
+    assert data["paper"]["table4"]["ps-desktop"]["text-davinci-003"]["R"] == 0.93
+    png = written["chart"].read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    calls = [json.loads(l) for l in written["calls"].read_text().splitlines()]
+    assert len(calls) == 12 and {c["eval_prompt"] for c in calls} == set(rows)
+    assert (tmp_path / "out" / "trees" / "fake-model" / "auto" / "01-desk-assembly.json").is_file()
+    # Same report, same bytes (chart included).
+    again = evaluate.write_outputs(report, tmp_path / "again")
+    assert again["chart"].read_bytes() == png
+    assert again["markdown"].read_text(encoding="utf-8") == md
+
+
+@pytest.mark.encoder
+def test_failed_parse_and_best_of(tmp_path: Path, encoder) -> None:  # type: ignore[no-untyped-def]
+    tasks = evaluate.parse_tasks("assembly\tDesk assembly\n")
+    bad = FakeDecoder(["   \n"], model_id="mute")
+    ctx = evaluate.Context(encoder=encoder)
+    res = evaluate.evaluate_one(bad, tasks[0], "ps-none", ctx)
+    assert not res.parse_ok and res.measures["tick_ok"] is False and res.error
+    # Best of 2: one candidate copies its source word for word, the other does not.
+    copying = FakeDecoder(lambda p: _copy_or_not(p), model_id="picky")
+    res = evaluate.evaluate_one(copying, tasks[0], "auto-k2", ctx)
+    assert res.parse_ok and len(res.calls) == 2
+    assert res.measures["source_copy_rate"] == 0.0
+
+
+def _copy_or_not(prompt: str) -> str:
+    source_steps = re.findall(r"Step \d+\. (.*?)[;.]\n", prompt.split("Target Task:")[0])
+    if not hasattr(_copy_or_not, "n"):
+        _copy_or_not.n = 0  # type: ignore[attr-defined]
+    _copy_or_not.n += 1  # type: ignore[attr-defined]
+    if _copy_or_not.n % 2 == 1:  # type: ignore[attr-defined]
+        return "Phase 1.\n" + "".join(f"Step {i}. {s};\n" for i, s in enumerate(source_steps[:2], 1))[:-2] + ".\n"
+    return "Phase 1.\nStep 1. Pick the desk leg;\nStep 2. Attach the leg to the desk top.\n"
+
+
+def test_same_task_ignores_case_articles_and_options() -> None:
+    assert evaluate.same_task("Smartphone assembly", "smartphone assembly")
+    assert evaluate.same_task("Bookshelf assembly in 3 phases", "Bookshelf assembly")
+    assert not evaluate.same_task("Desk assembly", "Desktop assembly")
+
+
+@pytest.mark.encoder
+def test_holdout_never_retrieves_the_target_itself(encoder) -> None:  # type: ignore[no-untyped-def]
+    item = evaluate.parse_tasks("assembly\tDesktop assembly\n")[0]
+    plain = evaluate.Context(encoder=encoder, tick=False)
+    held = evaluate.Context(encoder=encoder, tick=False, holdout=True)
+    assert evaluate._sources_for("auto", item.task, plain)[0][0].id == "desktop-assembly"
+    picked = evaluate._sources_for("auto-k3", item.task, held)
+    assert len(picked) == 3 and all(t.id != "desktop-assembly" for t, _ in picked)
+    assert evaluate._sources_for("auto", item.task, held)[0][0].id != "desktop-assembly"
+
+
+@pytest.mark.encoder
+def test_cli_eval_writes_outputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import localbt.models
+    from localbt.cli import main
+
+    fake = FakeDecoder(_answer, model_id="fake-cli")
+    monkeypatch.setattr(localbt.models, "load_decoder", lambda name=None, threads=None: fake)
+    tasks = tmp_path / "tasks.txt"
+    tasks.write_text(TASKS, encoding="utf-8")
+    out = tmp_path / "out"
+    code = main(["eval", "--tasks", str(tasks), "--prompts", "ps-none", "--out", str(out),
+                 "--determinism", "1", "--quiet", "--set", "frequency_penalty=0.5"])
+    assert code == 0
+    data = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert data["meta"]["settings"]["frequency_penalty"] == 0.5
+    assert len((out / "progress.jsonl").read_text().splitlines()) == 3
+    assert main(["eval", "--prompts", "ps-chair", "--out", str(out)]) == 2
+    assert main(["eval", "--set", "nonsense=1", "--tasks", str(tasks), "--out", str(out)]) == 2
