@@ -1,0 +1,122 @@
+"""The fast decode loop gives the very bytes of llama-cpp-python's create_completion.
+
+Both packaged models, real llama.cpp: Phase-Step grammars (fixed and ranged phase counts), a verb
+whitelist grammar, free text, stop strings and non-default penalties. Each case decodes the same
+tokens from an empty cache through both paths and compares tokens, text and finish reason; one
+case also checks that reusing an evaluated prompt prefix leaves the answer unchanged.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from localbt.grammar import GrammarSpec, build_gbnf
+from localbt.kb.store import load_kb
+from localbt.prompts import expansion_target, phase_step_prompt
+
+pytestmark = pytest.mark.model
+
+PENALTIES = {"frequency_penalty": 0.2, "presence_penalty": 0.0, "repeat_penalty": 1.0}
+
+
+def _straight(llama: Any, tokens: list[int], grammar: str | None, max_tokens: int,
+              stop: list[str], penalties: dict[str, float]) -> tuple[int, str, str]:
+    """The straightforward path: create_completion at temperature 0, from an empty cache."""
+    from llama_cpp import LlamaGrammar
+
+    llama.reset()
+    compiled = LlamaGrammar.from_string(grammar, verbose=False) if grammar is not None else None
+    result = llama.create_completion(
+        prompt=tokens, max_tokens=max_tokens, temperature=0.0, top_p=1.0, min_p=0.0,
+        typical_p=1.0, top_k=0, seed=0, stop=stop, grammar=compiled, **penalties,
+    )
+    choice = result["choices"][0]
+    return int(result["usage"]["completion_tokens"]), choice["text"], choice["finish_reason"]
+
+
+def _fast(llama: Any, tokens: list[int], grammar: str | None, max_tokens: int,
+          stop: list[str], penalties: dict[str, float],
+          stats: dict[str, int] | None = None) -> tuple[int, str, str]:
+    from localbt.llm.fastdecode import greedy_decode
+
+    llama.reset()
+    out, text, finish = greedy_decode(llama, tokens, grammar, max_tokens, stop, stats=stats,
+                                      **penalties)
+    return len(out), text, finish
+
+
+@pytest.fixture(scope="module")
+def kb():  # type: ignore[no-untyped-def]
+    return load_kb()
+
+
+def _prompt_tokens(decoder: Any, prompt: str) -> list[int]:
+    return list(decoder.tokenize(decoder.format_prompt(prompt)))
+
+
+def _cases(kb: Any) -> list[tuple[str, str, str | None, int, list[str], dict[str, float]]]:
+    wheel = kb.get("wheel-assembly")
+    coffee = kb.get("coffee-making")
+    ps_exact = build_gbnf(GrammarSpec.exact(2, (2, 3), max_step_words=6))
+    ps_range = build_gbnf(GrammarSpec(phases=(1, 3), steps=(1, 3), max_step_words=8))
+    verbs = build_gbnf(GrammarSpec.exact(
+        1, (2, 4), verbs=("pick", "drop", "push", "pull", "rotate", "move", "place"),
+        max_step_words=6))
+    return [
+        ("phase-step exact", phase_step_prompt(wheel, "Desktop assembly"), ps_exact, 64, [],
+         PENALTIES),
+        ("phase-step range", phase_step_prompt(coffee, "Make tea"), ps_range, 48, [],
+         PENALTIES),
+        ("verb whitelist", phase_step_prompt(wheel, expansion_target("Install CPU in desktop")),
+         verbs, 48, [], PENALTIES),
+        ("free text, stop", phase_step_prompt(wheel, "Desktop assembly"), None, 40,
+         ["Phase 3."], PENALTIES),
+        ("grammar, penalties", phase_step_prompt(coffee, "Desktop assembly"), ps_range, 40,
+         [], {"frequency_penalty": 0.5, "presence_penalty": 0.3, "repeat_penalty": 1.3}),
+    ]
+
+
+def test_fast_path_matches_create_completion(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    llama = packaged_decoder._llama
+    rejected = 0
+    for label, prompt, grammar, max_tokens, stop, penalties in _cases(kb):
+        tokens = _prompt_tokens(packaged_decoder, prompt)
+        want = _straight(llama, tokens, grammar, max_tokens, stop, penalties)
+        stats: dict[str, int] = {}
+        got = _fast(llama, tokens, grammar, max_tokens, stop, penalties, stats)
+        assert got == want, f"{packaged_decoder.model_id}, {label}: {got!r} != {want!r}"
+        assert want[0] > 0, f"{label}: nothing decoded"
+        if grammar is not None:
+            rejected += stats["rejected"]
+    # The fallback (mask the whole vocabulary) ran: the comparison covered both branches.
+    assert rejected > 0
+
+
+def test_prefix_reuse_keeps_the_answer(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    """Decoding B right after A (same source part) reuses A's prefix and answers as if fresh."""
+    from localbt.llm.fastdecode import greedy_decode
+
+    llama = packaged_decoder._llama
+    wheel = kb.get("wheel-assembly")
+    grammar = build_gbnf(GrammarSpec.exact(1, (1, 3), max_step_words=6))
+    first = _prompt_tokens(packaged_decoder, phase_step_prompt(wheel, expansion_target("Insert screws")))
+    second = _prompt_tokens(packaged_decoder, phase_step_prompt(wheel, expansion_target("Lift the car")))
+    fresh = _fast(llama, second, grammar, 32, [], PENALTIES)
+
+    llama.reset()
+    greedy_decode(llama, first, grammar, 32, [], **PENALTIES)
+    stats: dict[str, int] = {}
+    out, text, finish = greedy_decode(llama, second, grammar, 32, [], stats=stats, **PENALTIES)
+    assert stats["prompt_evaluated"] < len(second)  # the shared source part was not re-evaluated
+    assert (len(out), text, finish) == fresh
+
+
+def test_bad_grammar_is_a_decode_error(smollm) -> None:  # type: ignore[no-untyped-def]
+    from localbt.errors import DecodeError
+    from localbt.llm.fastdecode import greedy_decode
+
+    tokens = _prompt_tokens(smollm, "Phase 1.")
+    with pytest.raises(DecodeError, match="root ::= step"):
+        greedy_decode(smollm._llama, tokens, 'root ::= step\n', 4, [], **PENALTIES)
