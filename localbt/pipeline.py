@@ -1,0 +1,212 @@
+"""Task text in, complete tree out: the method's steps wired together, each heavy part loaded once.
+
+    task -> parse options -> retrieve top-k sources -> one Phase-Step fragment per source
+         -> keep the best (``localbt.selection``) -> ground / expand / add conditions
+         -> the complete tree (``localbt.construct``)
+
+A ``Pipeline`` owns one decoder (one model) and shares the process-wide encoder and KB
+retriever, so a batch of many jobs loads every model file once.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from localbt.errors import UsageError
+from localbt.generate import GenerationSettings, generate_fragment
+from localbt.grammar import MAX_PHASES
+from localbt.llm.base import CallRecord, Decoder
+from localbt.taskspec import TaskSpec, parse_task
+from localbt.tree import SourceRef, TaskTree
+
+#: Expansion strategy when none is asked for. Verb-restricted expansion (the paper's second
+#: strategy, with the grammar's verb whitelist) makes every leaf primitive in one level; the
+#: recursive strategy mostly gets repeats back from the packaged 270M model
+#: (docs/construction.md), at several times the cost.
+DEFAULT_EXPAND = "verbs"
+#: Sub-steps of one expanded step. The packaged models fill whatever room the grammar gives
+#: them, mostly with repeats; a pick-and-place decomposition needs two to four.
+EXPANSION_STEPS = (2, 4)
+#: How many retrieved sources are tried per task (best-of-k; docs/evaluation.md).
+DEFAULT_BEST_OF = 3
+#: Scores are rounded before they are written, so that tree files do not carry float noise.
+SCORE_DIGITS = 4
+
+
+@dataclass
+class GenerationResult:
+    """The complete tree, the model's 3-layer fragment it grew from, and every LLM call."""
+
+    tree: TaskTree
+    fragment: TaskTree
+    calls: list[CallRecord] = field(default_factory=list)
+    construction: Any = None
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+
+
+class Pipeline:
+    """One model, one knowledge base, one set of settings; ``generate`` is called per task."""
+
+    def __init__(
+        self,
+        model: str | None = None,
+        kb_dir: str | os.PathLike[str] | None = None,
+        threads: int | None = None,
+        settings: GenerationSettings | None = None,
+        *,
+        decoder: Decoder | None = None,
+        best_of: int = DEFAULT_BEST_OF,
+        expand: str = DEFAULT_EXPAND,
+    ) -> None:
+        if best_of < 1:
+            raise UsageError(f"best-of must be at least 1, got {best_of}")
+        if decoder is None:
+            from localbt.models import load_decoder
+
+            decoder = load_decoder(model, threads=threads)
+        self.decoder = decoder
+        self.model = model
+        self.kb_dir = Path(kb_dir) if kb_dir is not None else None
+        self.settings = settings or GenerationSettings()
+        self.best_of = best_of
+        self.expand = expand
+
+    # -- parts, loaded on first use -------------------------------------------------------
+
+    def _kb(self) -> Any:
+        from localbt.kb.store import load_kb
+
+        return load_kb(self.kb_dir)
+
+    def _retriever(self) -> Any:
+        from localbt.kb.retrieve import get_retriever
+
+        return get_retriever(self.kb_dir)
+
+    def describe(self) -> dict[str, Any]:
+        """What a manifest needs to reproduce this pipeline's output."""
+        from dataclasses import asdict
+
+        from localbt.embed import ENCODER_ID
+
+        model: dict[str, Any] = {
+            "id": getattr(self.decoder, "model_id", str(self.model)),
+            "prompting": getattr(self.decoder, "prompt_style", "completion"),
+        }
+        path = getattr(self.decoder, "path", None)
+        if path is not None:
+            from localbt.models import file_sha256
+
+            model["file"] = Path(path).name
+            model["sha256"] = file_sha256(Path(path))
+        return {
+            "model": model,
+            "threads": getattr(self.decoder, "threads", None),
+            "seed": getattr(self.decoder, "seed", None),
+            "temperature": 0.0,
+            "settings": asdict(self.settings),
+            "best_of": self.best_of,
+            "expand": self.expand,
+            "encoder": ENCODER_ID,
+            "kb": {"path": str(self.kb_dir) if self.kb_dir else "kb/", "content_hash": self._kb().content_hash},
+            "grammar": "localbt.grammar Phase-Step GBNF, built per request (sha256 per call in calls.jsonl)",
+        }
+
+    # -- the method ------------------------------------------------------------------------
+
+    def generate(
+        self,
+        task: str,
+        *,
+        source: str | None = None,
+        phases: int | None = None,
+        expand: str | None = None,
+        verbs: str | tuple[str, ...] | None = None,
+        profile: str | None = None,
+    ) -> GenerationResult:
+        """The complete tree of ``task``. ``source`` (a KB id) skips retrieval; ``phases``
+        fixes the phase count; ``expand``/``verbs``/``profile`` set the construction."""
+        spec = parse_task(task)
+        phases = self._check_phases(spec, phases)
+        robot = self._profile(profile, verbs)
+        first_call = len(self.decoder.calls)
+        fragment, source_tree, candidates = self._best_fragment(spec, source, phases)
+        strategy = expand or self.expand
+        if spec.verbs and strategy == "recursive":
+            # The task already restricts the verbs: its fragment is built from them.
+            strategy = "none"
+        from localbt.construct import construct
+
+        built = construct(
+            fragment,
+            source=source_tree,
+            decoder=self.decoder,
+            profile=robot,
+            strategy=strategy,
+            steps=EXPANSION_STEPS,
+            settings=self.settings,
+        )
+        calls = list(self.decoder.calls[first_call:])
+        return GenerationResult(
+            tree=built.tree,
+            fragment=fragment,
+            calls=calls,
+            construction=built,
+            candidates=candidates,
+        )
+
+    def _check_phases(self, spec: TaskSpec, phases: int | None) -> int | None:
+        if phases is None:
+            return None
+        if not 1 <= phases <= MAX_PHASES:
+            raise UsageError(f"--phases {phases} must be 1..{MAX_PHASES}")
+        if spec.phases is not None and spec.phases != phases:
+            raise UsageError(f"task {spec.text!r} asks for {spec.phases} phases but --phases says {phases}")
+        return phases
+
+    def _profile(self, profile: str | None, verbs: str | tuple[str, ...] | None) -> Any:
+        from localbt.capabilities import default_profile, load_profile, parse_verbs
+
+        robot = load_profile(profile) if profile else default_profile()
+        if verbs:
+            robot = robot.with_verbs(parse_verbs(verbs) if isinstance(verbs, str) else tuple(verbs))
+        return robot
+
+    def _sources(self, spec: TaskSpec, source: str | None) -> list[tuple[TaskTree, float | None]]:
+        kb = self._kb()
+        if source is not None:
+            return [(kb.get(source), None)]
+        ranked = self._retriever().search(spec.core, self.best_of, normalize=False)
+        return [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
+
+    def _best_fragment(
+        self, spec: TaskSpec, source: str | None, phases: int | None
+    ) -> tuple[TaskTree, TaskTree, list[dict[str, Any]]]:
+        sources = self._sources(spec, source)
+        fragments = [
+            generate_fragment(spec, src, self.decoder, phases=phases, settings=self.settings, score=score)
+            for src, score in sources
+        ]
+        if len(fragments) == 1:
+            return fragments[0], sources[0][0], []
+        from localbt.selection import Candidate, best_of
+
+        ranked = best_of(
+            [Candidate(tree, src, rank) for rank, (tree, (src, _)) in enumerate(zip(fragments, sources))],
+            task=spec.text,
+            phases=phases if phases is not None else spec.phases,
+        )
+        candidates = [
+            {"source": src.id, "score": round(s.total, SCORE_DIGITS), "chosen": i == ranked.index}
+            for i, ((src, _), s) in enumerate(zip(sources, ranked.scores))
+        ]
+        chosen = ranked.best.tree
+        chosen = replace(chosen, extra={**chosen.extra, "candidates": candidates})
+        return chosen, sources[ranked.index][0], candidates
+
+
+def source_ref(tree: TaskTree, score: float | None) -> SourceRef:
+    return SourceRef(tree.id or tree.task, tree.task, score)
