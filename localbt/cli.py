@@ -34,7 +34,8 @@ _register()
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the group, print domain errors as one line on stderr."""
     try:
-        cli.main(args=argv, prog_name="localbt", standalone_mode=False)
+        # Outside standalone mode click *returns* the code of ``ctx.exit(n)`` / ``Exit(n)``.
+        code = cli.main(args=argv, prog_name="localbt", standalone_mode=False)
     except LocalBTError as exc:
         click.echo(f"localbt: error: {exc}", err=True)
         return exc.exit_code
@@ -51,7 +52,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-    return 0
+    return code if isinstance(code, int) else 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -107,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 - a missing Graphviz must not lose the run
         picture = f"(no picture: {exc})\n"
 
-    cmd = "cd /work/main && .venv/bin/python scripts/case_study.py" + (
+    cmd = ".venv/bin/python scripts/case_study.py" + (
         f" --depth {args.depth}" if args.depth != DEFAULT_EXPAND_DEPTH else "") + (
         f" --model {args.model}" if args.model else "")
     s = complete.summary()

@@ -281,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
             if cache:
                 with cache.open("a", encoding="utf-8") as fh:
                     fh.write(json.dumps(row, sort_keys=True) + "\n")
-        cmd = "cd /work/main && .venv/bin/python scripts/construct_report.py" + "".join(
+        cmd = ".venv/bin/python scripts/construct_report.py" + "".join(
             f" {k} {v}" for k, v in (("--limit", args.limit), ("--model", args.model),
                                      ("--depth", args.depth)) if v is not None)
         parts.append(_report(rows, decoder.model_id, depth, cmd, len(tasks)))

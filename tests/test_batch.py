@@ -28,6 +28,9 @@ class ScriptedGenerator:
     def __init__(self) -> None:
         self.seen: list[tuple[str, dict[str, Any]]] = []
 
+    def describe(self) -> dict[str, Any]:
+        return {"model": {"id": "scripted"}}
+
     def generate(self, task: str, **options: Any) -> Result:
         self.seen.append((task, options))
         if "FAIL" in task:
@@ -124,3 +127,15 @@ def test_force_replaces_job_folders(tmp_path: Path) -> None:
 def test_invalid_batch_option_is_refused_up_front(tmp_path: Path) -> None:
     with pytest.raises(UsageError, match="batch option: expand must be one of"):
         run([Job("a", "Pack boxes", 1)], tmp_path / "out", ScriptedGenerator(), options={"expand": "up"})
+
+
+def test_cli_exit_code_is_one_when_a_job_failed(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from localbt.cli import main
+
+    gen = ScriptedGenerator()
+    monkeypatch.setattr("localbt.pipeline.Pipeline", lambda **kw: gen)
+    jobs_file = tmp_path / "jobs.txt"
+    jobs_file.write_text("Desktop assembly\nFAIL here\n", encoding="utf-8")
+    assert main(["run", str(jobs_file), "--out", str(tmp_path / "out")]) == 1
+    jobs_file.write_text("Desktop assembly\n", encoding="utf-8")
+    assert main(["run", str(jobs_file), "--out", str(tmp_path / "out2")]) == 0

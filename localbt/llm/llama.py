@@ -13,9 +13,11 @@ when that module is present (``LOCALBT_DECODE=llama`` forces llama-cpp-python's 
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
 import time
+import weakref
 from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -87,6 +89,12 @@ class LlamaDecoder:
 
     # --- loading -----------------------------------------------------------------------------
 
+    def close(self) -> None:
+        """Free the model and its context now (also done for every open decoder at exit)."""
+        llama, self._llama = self._llama, None
+        if llama is not None:
+            llama.close()
+
     def _load(self, n_ctx: int) -> None:
         try:
             import llama_cpp
@@ -109,6 +117,7 @@ class LlamaDecoder:
         except (ValueError, RuntimeError, OSError) as exc:
             raise ModelError(f"cannot load model {self.path}: not a usable GGUF ({exc})") from exc
         self._llama = llama
+        _OPEN.add(self)
         self._n_ctx = llama.n_ctx()
         self._n_ctx_train = int(llama._model.n_ctx_train())
         if self.prompt_style == "chat" and self._chat is None:
@@ -287,3 +296,16 @@ class LlamaDecoder:
         choice = result["choices"][0]
         finish = FINISH_LENGTH if choice.get("finish_reason") == "length" else FINISH_STOP
         return int(result["usage"]["completion_tokens"]), str(choice["text"]), finish
+
+
+#: Decoders with a loaded model. llama-cpp-python frees its model in ``__del__``, which at
+#: interpreter shutdown can run after the module's C bindings are gone and then prints a
+#: traceback; closing every open decoder from ``atexit`` frees them while everything still exists.
+_OPEN: weakref.WeakSet[LlamaDecoder] = weakref.WeakSet()
+
+
+@atexit.register
+def _close_all() -> None:
+    for decoder in list(_OPEN):
+        with contextlib.suppress(Exception):
+            decoder.close()
