@@ -47,6 +47,7 @@ $(STAMP): pyproject.toml $(VENV)/.torch $(VENV)/.llama $(VENV)/.graphviz
 
 demo: setup
 	$(PY) -m localbt run examples/jobs.txt --out $(DEMO_OUT) --force
+	@echo "From this checkout: .venv/bin/localbt export $(DEMO_OUT)/002-desktop-assembly/tree.json --to ascii"
 
 test: setup
 	$(PY) -m pytest -q

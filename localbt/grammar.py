@@ -300,7 +300,6 @@ def _verb_except(spec: GrammarSpec, taken: frozenset[str]) -> str:
     """A capitalized verb that is none of ``taken`` (a character trie, bounded length)."""
     L = spec.max_word_chars
     lower = "abcdefghijklmnopqrstuvwxyz"
-    out: list[str] = []
 
     def node(prefix: str) -> str:
         d = len(prefix)

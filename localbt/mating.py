@@ -148,7 +148,6 @@ PREPOSITIONS: frozenset[str] = frozenset(
         "inside",
         "over",
         "under",
-        "onto",
         "through",
         "against",
         "using",

@@ -20,7 +20,7 @@ from localbt.generate import GenerationSettings, generate_fragment
 from localbt.grammar import MAX_PHASES
 from localbt.llm.base import CallRecord, Decoder
 from localbt.taskspec import TaskSpec, parse_task
-from localbt.tree import SourceRef, TaskTree
+from localbt.tree import TaskTree
 
 #: Expansion strategy when none is asked for. Verb-restricted expansion (the paper's second
 #: strategy, with the grammar's verb whitelist) makes every leaf primitive in one level; the
@@ -206,7 +206,3 @@ class Pipeline:
         chosen = ranked.best.tree
         chosen = replace(chosen, extra={**chosen.extra, "candidates": candidates})
         return chosen, sources[ranked.index][0], candidates
-
-
-def source_ref(tree: TaskTree, score: float | None) -> SourceRef:
-    return SourceRef(tree.id or tree.task, tree.task, score)

@@ -133,7 +133,9 @@ def run_calls(model: str, threads: int, n_jobs: int, expand: int) -> int:
     return 0 if same else 1
 
 
-def run_program(model: str, threads: int, n_jobs: int, jobs_file: Path | None) -> int:
+def run_program(
+    model: str, threads: int, n_jobs: int, jobs_file: Path | None, decoders: tuple[str, ...] = ("naive", "fast")
+) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-batch-") as tmp:
         root = Path(tmp)
         if jobs_file is None:
@@ -143,6 +145,8 @@ def run_program(model: str, threads: int, n_jobs: int, jobs_file: Path | None) -
                 if line.strip() and not line.lstrip().startswith("#"))
         times: dict[str, float] = {}
         for label, env_value in (("naive", "llama"), ("fast", "auto")):
+            if label not in decoders:
+                continue
             env = dict(os.environ, LOCALBT_DECODE=env_value, HF_HUB_OFFLINE="1")
             out = root / label
             cmd = [sys.executable, "-m", "localbt", "run", str(jobs_file), "--out", str(out),
@@ -153,6 +157,11 @@ def run_program(model: str, threads: int, n_jobs: int, jobs_file: Path | None) -
             if proc.returncode not in (0, 1):
                 print(proc.stderr[-2000:], file=sys.stderr)
                 return 2
+        if len(times) == 1:
+            (label, seconds), = times.items()
+            print(f"localbt run, {model}, {threads} threads, {n} jobs (process start and model load included)")
+            print(f"  {label:<5}: {seconds:8.1f} s  {n / seconds * 60:6.2f} trees/min")
+            return 0
         a = {p.relative_to(root / "naive"): p.read_bytes() for p in (root / "naive").rglob("tree.json")}
         b = {p.relative_to(root / "fast"): p.read_bytes() for p in (root / "fast").rglob("tree.json")}
         same = bool(a) and a == b
@@ -172,12 +181,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=30, help="how many of the 30 jobs (1..30)")
     parser.add_argument("--expand", type=int, default=2, help="expansion calls per job (calls mode)")
     parser.add_argument("--jobs-file", type=Path, default=None, help="jobs file (run mode)")
+    parser.add_argument("--decoders", default="naive,fast",
+                        help="run mode: which decode paths to time (naive, fast or both)")
     args = parser.parse_args(argv)
     if not 1 <= args.jobs <= len(JOBS):
         parser.error(f"--jobs must be 1..{len(JOBS)}")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     if args.mode == "run":
-        return run_program(args.model, args.threads, args.jobs, args.jobs_file)
+        return run_program(args.model, args.threads, args.jobs, args.jobs_file,
+                           tuple(d.strip() for d in args.decoders.split(",")))
     return run_calls(args.model, args.threads, args.jobs, args.expand)
 
 

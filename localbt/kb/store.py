@@ -14,19 +14,16 @@ under the extra key ``"full_tree"`` (see ``localbt.kb.importer``).
 from __future__ import annotations
 
 import hashlib
-import json
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 from localbt.config import default_kb_dir
 from localbt.errors import KBError, LocalBTError
 from localbt.fsutil import atomic_write_text
-from localbt.tree import Node, SourceRef, TaskTree, is_three_layer, validate
+from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
 
-TREE_FORMAT = "localbt.tree/1"
 
 #: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
 ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
@@ -187,12 +184,8 @@ def parse_entry(data: bytes | str, file: Path | str) -> TaskTree:
 
 def _loads_tree(text: str, source: str) -> TaskTree:
     """Parse ``localbt.tree/1`` JSON with the shared reader, turning its errors into KBError."""
-    try:
-        from localbt.export import treejson
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("localbt.export", "localbt.export.treejson"):
-            raise
-        return _loads_minimal(text, source)
+    from localbt.export import treejson
+
     try:
         return treejson.loads(text, source=source)
     except KBError:
@@ -201,83 +194,15 @@ def _loads_tree(text: str, source: str) -> TaskTree:
         raise KBError(str(exc)) from None
 
 
-def _loads_minimal(text: str, source: str) -> TaskTree:
-    """Fallback reader used only while ``localbt.export.treejson`` is absent."""
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise KBError(f"{source}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
-    if not isinstance(doc, dict):
-        raise KBError(f"{source}: expected a JSON object, got {type(doc).__name__}")
-    if doc.get("format") != TREE_FORMAT:
-        got = doc.get("format")
-        raise KBError(f"{source}: field 'format': expected {TREE_FORMAT!r}, got {got!r}")
-    for key in ("task",):
-        if not isinstance(doc.get(key), str):
-            raise KBError(f"{source}: field {key!r}: missing or not a string")
-    for key in ("id", "domain", "description"):
-        if key in doc and doc[key] is not None and not isinstance(doc[key], str):
-            raise KBError(f"{source}: field {key!r}: not a string")
-    if not isinstance(doc.get("root"), dict):
-        raise KBError(f"{source}: field 'root': missing or not an object")
-    root = _node_minimal(doc["root"], source, "root")
-    known = {"format", "task", "id", "domain", "description", "source", "root"}
-    return TaskTree(
-        task=doc["task"],
-        root=root,
-        id=doc.get("id"),
-        domain=doc.get("domain"),
-        description=doc.get("description"),
-        extra={k: v for k, v in doc.items() if k not in known},
-    )
-
-
-def _node_minimal(obj: Any, source: str, path: str) -> Node:
-    if not isinstance(obj, dict):
-        raise KBError(f"{source}: {path}: node is not an object")
-    kind, name = obj.get("type"), obj.get("name")
-    if not isinstance(kind, str) or not isinstance(name, str):
-        raise KBError(f"{source}: {path}: field 'type'/'name' missing or not a string")
-    kids = obj.get("children", [])
-    if not isinstance(kids, list):
-        raise KBError(f"{source}: {path}: field 'children' is not a list")
-    children = []
-    for i, child in enumerate(kids, 1):
-        label = child.get("name", f"#{i}") if isinstance(child, dict) else f"#{i}"
-        children.append(_node_minimal(child, source, f"{path}/{label}"))
-    return Node(type=kind, name=name, children=tuple(children))
-
-
 # --- writing --------------------------------------------------------------------------------
 
 
 def dumps_entry(tree: TaskTree) -> str:
     """The canonical file text of an entry (the shared JSON writer, one trailing newline)."""
-    try:
-        from localbt.export import treejson
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("localbt.export", "localbt.export.treejson"):
-            raise
-        return _dumps_minimal(tree)
+    from localbt.export import treejson
+
     text = treejson.dumps(tree)
     return text if text.endswith("\n") else text + "\n"
-
-
-def _dumps_minimal(tree: TaskTree) -> str:
-    def node(n: Node) -> dict[str, Any]:
-        out: dict[str, Any] = {"type": n.type, "name": n.name}
-        if n.children:
-            out["children"] = [node(c) for c in n.children]
-        return out
-
-    doc: dict[str, Any] = {"format": TREE_FORMAT, "id": tree.id, "task": tree.task}
-    doc["domain"] = tree.domain
-    if tree.description:
-        doc["description"] = tree.description
-    doc["source"] = None
-    doc["root"] = node(tree.root)
-    doc.update(dict(tree.extra))
-    return json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
 
 
 def save_entry(folder: str | Path, tree: TaskTree, *, overwrite: bool = False) -> Path:
