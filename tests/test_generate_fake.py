@@ -13,20 +13,9 @@ from localbt.llm import FakeDecoder
 from localbt.llm.base import grammar_sha256
 from localbt.prompts import CHAT_INSTRUCTION
 from localbt.taskspec import parse_task
-from localbt.tree import TaskTree, phases_of, three_layer, validate
+from localbt.tree import phases_of, validate
+from paper_trees import WHEEL
 
-WHEEL = TaskTree(
-    task="Wheel assembly",
-    id="wheel-assembly",
-    root=three_layer(
-        "Wheel assembly",
-        [
-            ["Put car at a conveyor", "Lift the car"],
-            ["Pick the wheel", "Approach conveyor", "Align wheel with wheel hub"],
-            ["Insert screws", "Fasten screws", "Leave the conveyor"],
-        ],
-    ),
-)
 ANSWER = (
     "Phase 1.\nStep 1. Place the case on the table;\nStep 2. Open the case.\n"
     "Phase 2.\nStep 1. Insert the motherboard;\nStep 2. Fasten screws.\n"

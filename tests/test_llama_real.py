@@ -15,22 +15,11 @@ import pytest
 from localbt.generate import GenerationSettings, decode_answer, generate_fragment, read_answer, spec_for
 from localbt.grammar import GrammarSpec, build_gbnf
 from localbt.taskspec import parse_task
-from localbt.tree import TaskTree, phases_of, three_layer, validate
+from localbt.tree import phases_of, validate
+from paper_trees import WHEEL
 
 pytestmark = pytest.mark.model
 
-WHEEL = TaskTree(
-    task="Wheel assembly",
-    id="wheel-assembly",
-    root=three_layer(
-        "Wheel assembly",
-        [
-            ["Put car at a conveyor", "Lift the car"],
-            ["Pick the wheel", "Approach conveyor", "Align wheel with wheel hub"],
-            ["Insert screws", "Fasten screws", "Leave the conveyor"],
-        ],
-    ),
-)
 
 PHASES = [(1, 1), (3, 3), (1, 2), (2, 4)]
 STEPS = [(1, 1), (2, 2), (1, 3), (2, 5)]

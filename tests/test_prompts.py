@@ -11,20 +11,9 @@ from localbt.prompts import (
     source_phases,
     verb_restricted_target,
 )
-from localbt.tree import TaskTree, action, fallback, condition, sequence, three_layer
+from localbt.tree import action, fallback, condition, sequence
+from paper_trees import WHEEL
 
-WHEEL = TaskTree(
-    task="Wheel assembly",
-    id="wheel-assembly",
-    root=three_layer(
-        "Wheel assembly",
-        [
-            ["Put car at a conveyor", "Lift the car"],
-            ["Pick the wheel", "Approach conveyor", "Align wheel with wheel hub"],
-            ["Insert screws", "Fasten screws", "Leave the conveyor"],
-        ],
-    ),
-)
 
 TABLE3 = """Source Task: Wheel assembly
 Procedures:
