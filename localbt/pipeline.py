@@ -73,13 +73,17 @@ class Pipeline:
         self.settings = settings or GenerationSettings()
         self.best_of = best_of
         self.expand = expand
+        self._kb_cache: Any = None
 
     # -- parts, loaded on first use -------------------------------------------------------
 
     def _kb(self) -> Any:
-        from localbt.kb.store import load_kb
+        """The knowledge base, read once per pipeline (a batch reads its files once)."""
+        if self._kb_cache is None:
+            from localbt.kb.store import load_kb
 
-        return load_kb(self.kb_dir)
+            self._kb_cache = load_kb(self.kb_dir)
+        return self._kb_cache
 
     def _retriever(self) -> Any:
         from localbt.kb.retrieve import get_retriever
