@@ -31,7 +31,7 @@ from typing import Any
 
 from localbt import metrics
 from localbt.errors import DecodeError, FormatError, LocalBTError, UsageError
-from localbt.selection import same_task
+from localbt.selection import same_task, same_task_first
 from localbt.fsutil import atomic_write_bytes, atomic_write_text
 from localbt.tree import Node, TaskTree, action, sequence
 
@@ -389,7 +389,8 @@ def _sources_for(prompt: str, task: str, ctx: Context) -> list[tuple[TaskTree, f
         for entry_id, score in hits
         if not (ctx.holdout and same_task(kb.get(entry_id).task, task))
     ]
-    return picked[:k]
+    # Without --holdout a KB tree of the target itself is the one answer (as in the pipeline).
+    return picked[:k] if ctx.holdout else same_task_first(picked[:k], task)
 
 
 def evaluate_one(decoder: Any, item: EvalTask, prompt: str, ctx: Context) -> TreeResult:
@@ -724,8 +725,8 @@ def write_chart(report: EvalReport, path: str | Path) -> Path:
     prompts = list(dict.fromkeys(r["prompt"] for r in report.summary))
     models = list(dict.fromkeys(r["model"] for r in report.summary))
     rows = {(r["model"], r["prompt"]): r for r in report.summary}
-    fig = Figure(figsize=(11, 4.2), dpi=100)
-    ax1, ax2 = fig.subplots(1, 2)
+    fig = Figure(figsize=(12, 5), dpi=100)
+    ax1, ax2 = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1, 1.6]})
     series = [*PAPER_MODELS, *models]
     width = 0.8 / max(1, len(series))
     for i, name in enumerate(series):
@@ -742,7 +743,7 @@ def write_chart(report: EvalReport, path: str | Path) -> Path:
     ax1.set_title("avg. structure ratio R")
     ax1.legend(fontsize=7)
     measures = ("source_copy_rate", "duplicate_step_rate", "target_affinity", "tick_rate")
-    labels = [f"{m}\n{p}" for m in models for p in prompts]
+    labels = [f"{m} {p}" for m in models for p in prompts]
     width2 = 0.8 / len(measures)
     for i, key in enumerate(measures):
         vals = []
@@ -751,10 +752,11 @@ def write_chart(report: EvalReport, path: str | Path) -> Path:
                 v = rows.get((m, p), {}).get(key)
                 vals.append(0.0 if v is None else float(v))
         ax2.bar([j + i * width2 for j in range(len(labels))], vals, width2, label=key)
-    ax2.set_xticks([j + 0.4 - width2 / 2 for j in range(len(labels))], labels, fontsize=6)
-    ax2.set_ylim(0, 1.05)
+    ax2.set_xticks([j + 0.4 - width2 / 2 for j in range(len(labels))], labels, fontsize=7,
+                   rotation=45, ha="right")
+    ax2.set_ylim(0, 1.3)
     ax2.set_title("quality measures (ours)")
-    ax2.legend(fontsize=7)
+    ax2.legend(fontsize=7, ncol=4, loc="upper center")
     fig.tight_layout()
     buf = io.BytesIO()
     fig.savefig(buf, format="png", metadata={"Software": None})

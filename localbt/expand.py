@@ -8,8 +8,9 @@ a step, so the answer is primitive by construction; depth 1. Strategy ``none`` o
 
 An expansion that cannot help is refused and the step stays a leaf, and the report says why:
 the depth limit is reached, the step is already being expanded higher up (a cycle), the answer
-only repeats the step, or the decoder gave nothing usable. Answers are reused for a step met
-twice in one tree (the same prompt gives the same greedy answer).
+only repeats the step, or the decoder gave nothing usable. A verb-restricted answer that only
+copies the source's steps is asked for once more with the grammar refusing those steps. Answers
+are reused for a step met twice in one tree (the same prompt gives the same greedy answer).
 """
 
 from __future__ import annotations
@@ -142,6 +143,13 @@ class Expander:
                 else:
                     subs, reused = answer, key in self._reused
                     kept_subs, dropped = self._without_self(step, subs)
+                    if kept_subs and self._copies_source(kept_subs) and self.strategy == "verbs":
+                        # A verb-restricted answer that copies the source is primitive but
+                        # decomposes nothing: ask again with the source's steps refused.
+                        retry = self._decompose(step, ban_source=True)
+                        if not isinstance(retry, str):
+                            kept_subs, dropped = self._without_self(step, retry)
+                            note = "first answer copied the source; asked again without its steps"
                     if not kept_subs:
                         note = "expansion returned only the step itself"
                     elif self._copies_source(kept_subs):
@@ -152,7 +160,7 @@ class Expander:
                         node = sequence(step, kids)
                         children = len(kids)
                         how = VERBS if self.strategy == "verbs" else EXPANDED
-                        notes = []
+                        notes = [note] if note else []
                         if dropped:
                             notes.append(f"dropped {dropped} sub-step(s) repeating the step")
                         if reused:
@@ -188,9 +196,11 @@ class Expander:
 
     # -- helpers -------------------------------------------------------------------------------
 
-    def _decompose(self, step: str) -> list[str] | str:
-        """Sub-steps from the decoder, or a note saying why there are none (cached per step)."""
-        key = normalize(step)
+    def _decompose(self, step: str, *, ban_source: bool = False) -> list[str] | str:
+        """Sub-steps from the decoder, or a note saying why there are none (cached per step).
+
+        ``ban_source``: the grammar refuses the source's own steps word for word."""
+        key = normalize(step) + ("\x00ban" if ban_source else "")
         if key in self._answers:
             self._reused.add(key)
             return self._answers[key]
@@ -198,13 +208,15 @@ class Expander:
         from localbt.grammar import GrammarSpec
         from localbt.prompts import expansion_target, verb_restricted_target
 
+        banned = self._source_steps() if ban_source else ()
         if self.strategy == "verbs":
             target = verb_restricted_target(step, self.profile.verbs)
-            spec = GrammarSpec(phases=(1, 1), steps=self.steps, verbs=self.profile.verbs)
+            spec = GrammarSpec(phases=(1, 1), steps=self.steps, verbs=self.profile.verbs,
+                               banned_steps=banned)
             purpose = "expand-verbs"
         else:
             target = expansion_target(step)
-            spec = GrammarSpec(phases=(1, 1), steps=self.steps)
+            spec = GrammarSpec(phases=(1, 1), steps=self.steps, banned_steps=banned)
             purpose = "expand"
         result: list[str] | str
         try:
@@ -227,12 +239,15 @@ class Expander:
         kept = [s for s in subs if normalize(s) != key and action_key(s) != act]
         return kept, len(subs) - len(kept)
 
+    def _source_steps(self) -> tuple[str, ...]:
+        from localbt.prompts import source_phases
+
+        return tuple(dict.fromkeys(s for p in source_phases(self.source.root) for s in p))
+
     def _copies_source(self, subs: list[str]) -> bool:
         """True when every sub-step is a step of the source task, word for word: a small model
         continuing the prompt's pattern, not a decomposition of the step."""
-        from localbt.prompts import source_phases
-
-        known = {normalize(s) for p in source_phases(self.source.root) for s in p}
+        known = {normalize(s) for s in self._source_steps()}
         return all(normalize(s) in known for s in subs)
 
     def _children(

@@ -18,6 +18,7 @@ from localbt.errors import DecodeError
 from localbt.grammar import GrammarSpec, build_gbnf, max_tokens
 from localbt.llm.base import FINISH_LENGTH, Completion, Decoder, Sampling
 from localbt.prompts import CHAT_INSTRUCTION, phase_step_prompt, source_phases
+from localbt.stepguard import StepGuard, affinity_judge
 from localbt.taskspec import TaskSpec, parse_task
 from localbt.tree import SourceRef, TaskTree, three_layer
 
@@ -52,6 +53,15 @@ class GenerationSettings:
     ban_source_steps: bool = False
     #: Grammar refuses the source's own nouns that the target does not mention ("wheel", "hub").
     ban_source_words: bool = False
+    #: While decoding, send back a step that repeats an earlier step of the answer
+    #: (``localbt.stepguard``): the model starts that step again with another first token.
+    refuse_repeats: bool = True
+    #: ... or that copies a step of the source (not when the source's task is the target).
+    refuse_source_copies: bool = True
+    #: ... or whose embedding is closer to the source task than to the target.
+    refuse_off_target: bool = True
+    #: Refusals at one step before the step is kept anyway.
+    guard_retries: int = 6
 
     def sampling(self) -> Sampling:
         return Sampling(
@@ -70,6 +80,8 @@ class DecodedAnswer:
     completion: Completion
     prompt: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    #: Steps the decode-time guard sent back, each with its reason.
+    refused: tuple[str, ...] = field(default_factory=tuple)
 
 
 def read_answer(text: str, *, source: str = "<answer>") -> tuple[list[list[str]], bool]:
@@ -150,6 +162,7 @@ def decode_answer(
         max_tokens=max_tokens(spec),
         purpose=purpose,
         sampling=settings.sampling(),
+        guard=(guard := step_guard(source, target, settings)),
     )
     phases, complete = read_answer(completion.text, source=f"{purpose} answer for {target!r}")
     truncated = completion.finish_reason == FINISH_LENGTH or not complete
@@ -159,7 +172,30 @@ def decode_answer(
             f"{target!r} ({completion.completion_tokens} tokens, finish {completion.finish_reason})"
         )
     notes = ("answer cut by the token budget; kept the complete prefix",) if truncated else ()
-    return DecodedAnswer(phases, truncated, completion, prompt, notes)
+    refused = tuple(guard.refused) if guard is not None else ()
+    return DecodedAnswer(phases, truncated, completion, prompt, notes, refused)
+
+
+def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> StepGuard | None:
+    """The decode-time guard the settings ask for, or None when every refusal is off."""
+    from localbt.selection import same_task
+
+    copies = settings.refuse_source_copies and not same_task(source.task, target)
+    off_target = settings.refuse_off_target and not same_task(source.task, target)
+    if not (settings.refuse_repeats or copies or off_target):
+        return None
+    judge = None
+    if off_target:
+        from localbt.embed import get_encoder
+
+        judge = affinity_judge(target, source.task, get_encoder)
+    steps = [s for phase in source_phases(source.root) for s in phase] if copies else []
+    return StepGuard(
+        source_steps=steps,
+        retries=settings.guard_retries,
+        off_target=judge,
+        check_repeats=settings.refuse_repeats,
+    )
 
 
 def decode_phases(
@@ -323,6 +359,8 @@ def generate_fragment(
         info["truncated"] = True
     if dropped:
         info["dropped_repeats"] = dropped
+    if answer.refused:
+        info["refused_steps"] = len(answer.refused)
     extra = {"generation": info} if info else {}
     return TaskTree(
         task=task.text,

@@ -229,9 +229,13 @@ def _text_rules(spec: GrammarSpec) -> list[str]:
         alts = " | ".join(_lit(capitalized(v)) for v in spec.verbs)
         rules.append(f"verb ::= {alts}")
     banned = [w for w in (_words_of(s) for s in spec.banned_steps) if w]
-    if not banned or spec.verbs is not None:
+    if not banned:
         rules.insert(0, f"text ::= verb free{more}" if more else "text ::= verb")
         return rules + r.out
+    # With a verb whitelist the first word is one of its verbs; a banned step can only be
+    # followed through a one-word verb of the list (a phrasal "Pick up" is not tracked).
+    allowed_all = None if spec.verbs is None else [capitalized(v) for v in spec.verbs]
+    allowed = None if allowed_all is None else frozenset(v for v in allowed_all if " " not in v)
     # A trie of the banned word sequences: a step may follow a banned step's words only as long
     # as it leaves the path somewhere (another word, an extra word, or an earlier end).
     trie: dict = {}
@@ -261,6 +265,8 @@ def _text_rules(spec: GrammarSpec) -> list[str]:
             for w, child in sorted(kids.items()):
                 if not re.fullmatch(r"[A-Z][a-z]+", w) or len(w) > spec.max_word_chars:
                     continue
+                if allowed is not None and w not in allowed:
+                    continue  # the whitelist already keeps this step out
                 if None in child and len(child) == 1 and left - 1 == 0:
                     continue  # a banned one-word step with no room to extend
                 count[0] += 1
@@ -268,7 +274,12 @@ def _text_rules(spec: GrammarSpec) -> list[str]:
                 alts.append(f"{_lit(w)} {sub}")
                 node(child, 1, sub)
             verbs_taken = sorted(w for w in kids if re.fullmatch(r"[A-Z][a-z]+", w))
-            if verbs_taken:
+            if allowed is not None:
+                rest = [v for v in allowed_all if v not in verbs_taken]
+                if rest:
+                    rules.append("verbx ::= " + " | ".join(_lit(v) for v in rest))
+                    alts.append(f"verbx {free(left - 1)}" if left - 1 else "verbx")
+            elif verbs_taken:
                 rules.append("verbx ::= " + _verb_except(spec, frozenset(verbs_taken)))
                 alts.append(f"verbx {free(left - 1)}" if left - 1 else "verbx")
             else:

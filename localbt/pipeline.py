@@ -183,8 +183,11 @@ class Pipeline:
         kb = self._kb()
         if source is not None:
             return [(kb.get(source), None)]
+        from localbt.selection import same_task_first
+
         ranked = self._retriever().search(spec.core, self.best_of, normalize=False)
-        return [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
+        found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
+        return same_task_first(found, spec.text)
 
     def _best_fragment(
         self, spec: TaskSpec, source: str | None, phases: int | None

@@ -14,7 +14,8 @@ pipeline can decode one candidate per retrieved source and keep the one with the
 
 Every term lies in 0..1, so a weight says how many "units" a measure is worth. Ties go to the
 better-retrieved source (lower rank), so the choice is deterministic. A target affinity that is
-undefined (the source task *is* the target) counts as neutral 0.5.
+undefined counts as neutral 0.5, except when the source task *is* the target: its own tree is
+on target by definition and counts 1.
 """
 
 from __future__ import annotations
@@ -115,8 +116,9 @@ def score_candidate(
         similarity = 0.0
     phase_ok = metrics.phase_compliance(tree.root, phases)
     w = weights
+    own = source is not None and same_task(source.task, task)
     total = (
-        w.affinity * (0.5 if affinity is None else affinity)
+        w.affinity * (1.0 if own else 0.5 if affinity is None else affinity)
         + w.similarity * max(0.0, similarity)
         + w.structure * r
         + w.phases * (1.0 if phase_ok in (True, None) else 0.0)
@@ -144,6 +146,19 @@ def same_task(a: str, b: str) -> bool:
         return metrics.normalize_step(parse_task(a).core) == metrics.normalize_step(parse_task(b).core)
     except UsageError:
         return False
+
+
+def same_task_first(
+    sources: Sequence[tuple[TaskTree, Any]], task: str
+) -> list[tuple[TaskTree, Any]]:
+    """Only the retrieved source whose task *is* the target, when there is one.
+
+    The knowledge base's own tree of the task is the answer best-of-k is looking for; decoding
+    other candidates only risks choosing a worse tree (measured: docs/evaluation.md)."""
+    for pair in sources:
+        if same_task(pair[0].task, task):
+            return [pair]
+    return list(sources)
 
 
 def best_of(

@@ -6,7 +6,7 @@ strategy 1, why steps were kept, calls and time. The grounding calibration table
 into the same file.
 
     .venv/bin/python scripts/construct_report.py [--limit N] [--model NAME] [--depth 3]
-        [--cache FILE.jsonl] [--out docs/construction.md]
+        [--recursive-sample N] [--cache FILE.jsonl] [--out docs/construction.md]
 
 ``--cache`` keeps one JSON line per finished target, so an interrupted run resumes where it
 stopped (delete the file to start again; it is keyed by target, model and depth).
@@ -144,7 +144,9 @@ def _paper_fragments_section() -> str:
     return "\n".join(out) + "\n"
 
 
-def _run_target(task: str, decoder: Any, depth: int) -> dict[str, Any]:
+def _run_target(
+    task: str, decoder: Any, depth: int, strategies: tuple[str, ...] = ("verbs", "recursive")
+) -> dict[str, Any]:
     from localbt.construct import construct
     from localbt.generate import generate_fragment
     from localbt.kb.retrieve import get_retriever
@@ -161,7 +163,7 @@ def _run_target(task: str, decoder: Any, depth: int) -> dict[str, Any]:
         "fragment_steps": sum(len(p.children) for p in fragment.root.children),
         "fragment_seconds": round(time.perf_counter() - t0, 1),
     }
-    for strategy in ("verbs", "recursive"):
+    for strategy in strategies:
         t0 = time.perf_counter()
         c0 = len(decoder.calls)
         res = construct(fragment, source=source, decoder=decoder, strategy=strategy,
@@ -180,10 +182,11 @@ def _run_target(task: str, decoder: Any, depth: int) -> dict[str, Any]:
 
 def _report(rows: list[dict[str, Any]], model: str, depth: int, cmd: str, wanted: int) -> str:
     def agg(strategy: str) -> tuple[int, int, Counter[str]]:
-        leaves = sum(r[strategy]["final_leaves"] for r in rows)
-        prim = sum(r[strategy]["primitive_leaves"] for r in rows)
+        have = [r for r in rows if strategy in r]
+        leaves = sum(r[strategy]["final_leaves"] for r in have)
+        prim = sum(r[strategy]["primitive_leaves"] for r in have)
         depths: Counter[str] = Counter()
-        for r in rows:
+        for r in have:
             depths.update(r[strategy]["depth_counts"])
         return leaves, prim, depths
 
@@ -196,15 +199,16 @@ def _report(rows: list[dict[str, Any]], model: str, depth: int, cmd: str, wanted
     for strategy, title in (("verbs", "Strategy 2, verb-restricted (grammar whitelist)"),
                             ("recursive", "Strategy 1, recursive")):
         leaves, prim, depths = agg(strategy)
-        calls = sum(r[strategy]["calls"] for r in rows)
-        secs = sum(r[strategy]["seconds"] for r in rows)
+        have = [r for r in rows if strategy in r]
+        calls = sum(r[strategy]["calls"] for r in have)
+        secs = sum(r[strategy]["seconds"] for r in have)
         rate = prim / leaves if leaves else 1.0
-        out.append(f"**{title}:** {prim}/{leaves} final leaves primitive ({rate:.1%}); "
+        out.append(f"**{title}** ({len(have)} targets): {prim}/{leaves} final leaves primitive ({rate:.1%}); "
                    f"final leaves per expansion depth "
                    f"{dict(sorted(depths.items(), key=lambda kv: int(kv[0])))}; "
                    f"{calls} expansion calls, {secs:.0f} s.\n")
         kept: Counter[str] = Counter()
-        for r in rows:
+        for r in have:
             kept.update(r[strategy]["notes"])
         if kept:
             out.append("Non-primitive leaves left, by reason: "
@@ -214,15 +218,15 @@ def _report(rows: list[dict[str, Any]], model: str, depth: int, cmd: str, wanted
                "S1 leaves | S1 primitive | S1 depths | S1 calls |")
     out.append("|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        v, c = r["verbs"], r["recursive"]
+        v, c = r["verbs"], r.get("recursive")
+        s1 = (f"{c['final_leaves']} | {c['primitive_rate']:.0%} | {c['depth_counts']} | {c['calls']}"
+              if c else "– | – | – | –")
         out.append(
             f"| {r['task']} | {r['source']} | {r['fragment_steps']} ({r['fragment_non_primitive']}) | "
-            f"{v['final_leaves']} | "
-            f"{v['primitive_rate']:.0%} | {c['final_leaves']} | {c['primitive_rate']:.0%} | "
-            f"{c['depth_counts']} | {c['calls']} |"
+            f"{v['final_leaves']} | {v['primitive_rate']:.0%} | {s1} |"
         )
-    out.append("\nTimings taken on a shared, heavily loaded 2-core machine; the lead re-runs "
-               "this on a quiet machine.\n")
+    out.append("\nSeconds are wall time on the machine that ran the command, with nothing else "
+               "running (2 cores, 2 llama.cpp threads).\n")
     return "\n".join(out) + "\n"
 
 
@@ -232,6 +236,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", default=None)
     ap.add_argument("--depth", type=int, default=None)
     ap.add_argument("--cache", default=None, help="JSONL of finished targets (resume)")
+    ap.add_argument("--recursive-sample", type=int, default=None,
+                    help="strategy 1 (recursive, many calls) on only N targets spread over the "
+                         "file; strategy 2 runs on all")
     ap.add_argument("--out", default=str(REPO / "docs" / "construction.md"))
     ap.add_argument("--cached-only", action="store_true",
                     help="report the targets found in --cache, run nothing new")
@@ -265,25 +272,31 @@ def main(argv: list[str] | None = None) -> int:
                 row = json.loads(line)
                 if row.get("model") == decoder.model_id and row.get("depth") == depth:
                     done[row["task"]] = row
+        recursive_for = {t.task for t in (
+            tasks if args.recursive_sample is None else spread(tasks, args.recursive_sample))}
         for t in tasks:
-            if t.task in done:
+            wanted = ("verbs", "recursive") if t.task in recursive_for else ("verbs",)
+            if t.task in done and all(s in done[t.task] for s in wanted):
                 rows.append(done[t.task])
                 continue
             if args.cached_only:
                 continue
-            row = _run_target(t.task, decoder, depth)
+            row = _run_target(t.task, decoder, depth, wanted)
             row.update(model=decoder.model_id, depth=depth)
             rows.append(row)
+            s1 = row.get("recursive")
             print(f"{t.task}: S2 {row['verbs']['primitive_rate']:.0%} of "
-                  f"{row['verbs']['final_leaves']}, S1 {row['recursive']['primitive_rate']:.0%} "
-                  f"of {row['recursive']['final_leaves']} depths "
-                  f"{row['recursive']['depth_counts']}", flush=True)
+                  f"{row['verbs']['final_leaves']}"
+                  + (f", S1 {s1['primitive_rate']:.0%} of {s1['final_leaves']} depths "
+                     f"{s1['depth_counts']}" if s1 else ""), flush=True)
             if cache:
                 with cache.open("a", encoding="utf-8") as fh:
                     fh.write(json.dumps(row, sort_keys=True) + "\n")
         cmd = ".venv/bin/python scripts/construct_report.py" + "".join(
             f" {k} {v}" for k, v in (("--limit", args.limit), ("--model", args.model),
-                                     ("--depth", args.depth)) if v is not None)
+                                     ("--depth", args.depth),
+                                     ("--recursive-sample", args.recursive_sample))
+            if v is not None)
         parts.append(_report(rows, decoder.model_id, depth, cmd, len(tasks)))
     atomic_write_text(args.out, "\n".join(parts))
     print(f"wrote {args.out}")

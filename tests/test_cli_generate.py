@@ -46,16 +46,22 @@ def test_json_is_one_document_with_source(fake: FakeDecoder, capsys: pytest.Capt
 
 
 def test_best_of_k_tries_k_sources_and_records_them(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none"]) == 0
+    assert main(["generate", "Projector manufacturing assembly", "--format", "json", "--best-of", "3", "--expand", "none"]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert len(fake.calls) == 3
     sources = [c.prompt.split("\n", 1)[0] for c in fake.calls]
-    assert len(set(sources)) == 3 and sources[0] == "Source Task: Desktop assembly"
+    assert len(set(sources)) == 3
     candidates = doc["candidates"]
     assert [c["chosen"] for c in candidates].count(True) == 1
     chosen = next(c for c in candidates if c["chosen"])
     assert chosen["source"] == doc["source"]["id"]
     assert chosen["score"] == max(c["score"] for c in candidates)
+
+
+def test_best_of_k_takes_the_kb_tree_of_the_very_task(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert len(fake.calls) == 1 and doc["source"]["id"] == "desktop-assembly"
 
 
 def test_source_model_threads_phases_reach_the_pipeline(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:

@@ -249,3 +249,31 @@ def test_an_answer_that_only_copies_the_source_is_unusable() -> None:
     rep = res.steps[0]
     assert rep.how == KEPT and "copies steps of the source" in (rep.note or "")
     assert res.tree.root.children[0].children[0].type == ACTION
+
+
+def test_verb_restricted_copy_of_the_source_is_asked_again_without_the_source_steps() -> None:
+    dec = FakeDecoder(
+        [answer("Pick the wheel", "Align wheel with wheel hub"),  # copies the source
+         answer("Pick the solder paste", "Place the paste on the pads")]
+    )
+    res = construct(fragment(["Apply solder paste to the pads"]), source=SOURCE, decoder=dec,
+                    strategy="verbs")
+    rep = res.steps[0]
+    assert rep.how == VERBS and "asked again" in (rep.note or "")
+    assert [c.purpose for c in dec.calls] == ["expand-verbs", "expand-verbs"]
+    assert dec.calls[0].grammar is not None and dec.calls[1].grammar is not None
+    # The second grammar refuses the source's steps; the first does not.
+    assert dec.calls[1].grammar != dec.calls[0].grammar
+    leaves = [r for r in res.steps if r.is_final_leaf]
+    assert [r.step for r in leaves] == ["Pick the solder paste", "Place the paste on the pads"]
+    assert all(r.primitive for r in leaves)
+
+
+def test_verb_restricted_retry_that_copies_again_keeps_the_step() -> None:
+    copy = answer("Pick the wheel", "Align wheel with wheel hub")
+    dec = FakeDecoder([copy, copy])
+    res = construct(fragment(["Apply solder paste to the pads"]), source=SOURCE, decoder=dec,
+                    strategy="verbs")
+    rep = res.steps[0]
+    assert rep.how == KEPT and "copies steps of the source" in (rep.note or "")
+    assert len(dec.calls) == 2

@@ -120,3 +120,76 @@ def test_bad_grammar_is_a_decode_error(smollm) -> None:  # type: ignore[no-untyp
     tokens = _prompt_tokens(smollm, "Phase 1.")
     with pytest.raises(DecodeError, match="root ::= step"):
         greedy_decode(smollm._llama, tokens, 'root ::= step\n', 4, [], **PENALTIES)
+
+
+class _Refuse:
+    """A guard that refuses the finished step lines listed in ``steps`` (and records them)."""
+
+    def __init__(self, steps: set[str] = frozenset(), retries: int = 3) -> None:  # type: ignore[assignment]
+        from localbt.stepguard import StepGuard
+
+        self.steps, self.retries, self._cp = set(steps), retries, StepGuard()
+        self.seen: list[str] = []
+
+    def checkpoint(self, text: str) -> bool:
+        return self._cp.checkpoint(text)
+
+    def refuse(self, text: str) -> bool:
+        line = text.rstrip("\n").rsplit("\n", 1)[-1]
+        self.seen.append(line)
+        return line.split(". ", 1)[-1].rstrip(";.") in self.steps
+
+
+def _guarded(llama: Any, tokens: list[int], grammar: str, guard: Any) -> tuple[str, dict[str, int]]:
+    from localbt.llm.fastdecode import greedy_decode
+
+    llama.reset()
+    stats: dict[str, int] = {}
+    _, text, _ = greedy_decode(llama, tokens, grammar, 96, [], stats=stats, guard=guard,
+                               **PENALTIES)
+    return text, stats
+
+
+def test_a_guard_that_refuses_nothing_changes_nothing(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    llama = packaged_decoder._llama
+    grammar = build_gbnf(GrammarSpec.exact(2, (2, 3), max_step_words=6))
+    tokens = _prompt_tokens(packaged_decoder, phase_step_prompt(kb.get("wheel-assembly"), "Desktop assembly"))
+    plain = _fast(llama, tokens, grammar, 96, [], PENALTIES)[1]
+    guard = _Refuse()
+    text, stats = _guarded(llama, tokens, grammar, guard)
+    assert text == plain and stats["refused"] == 0
+    # Asked once per finished line after the first step began ("Phase 1." comes before it).
+    assert guard.seen == plain.rstrip("\n").split("\n")[1:]
+
+
+def test_a_refused_step_is_decoded_again_from_its_start(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    from localbt.generate import read_answer
+
+    llama = packaged_decoder._llama
+    grammar = build_gbnf(GrammarSpec.exact(2, (2, 3), max_step_words=6))
+    tokens = _prompt_tokens(packaged_decoder, phase_step_prompt(kb.get("wheel-assembly"), "Desktop assembly"))
+    plain = _fast(llama, tokens, grammar, 96, [], PENALTIES)[1]
+    first = read_answer(plain)[0][0][0]
+    text, stats = _guarded(llama, tokens, grammar, _Refuse({first}))
+    phases, complete = read_answer(text)
+    assert complete and len(phases) == 2
+    assert stats["refused"] >= 1
+    assert first not in [s for p in phases for s in p] or stats["refused"] == 3
+    assert phases[0][0] != first
+    # Deterministic, and the decoder is left clean: a plain decode afterwards is unchanged.
+    assert _guarded(llama, tokens, grammar, _Refuse({first}))[0] == text
+    assert _fast(llama, tokens, grammar, 96, [], PENALTIES)[1] == plain
+
+
+def test_refusals_are_bounded_per_step(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    class Everything(_Refuse):
+        def refuse(self, text: str) -> bool:
+            super().refuse(text)
+            return text.rstrip("\n").rsplit("\n", 1)[-1].startswith("Step")
+
+    llama = packaged_decoder._llama
+    grammar = build_gbnf(GrammarSpec.exact(1, (2, 2), max_step_words=6))
+    tokens = _prompt_tokens(packaged_decoder, phase_step_prompt(kb.get("wheel-assembly"), "Desktop assembly"))
+    text, stats = _guarded(llama, tokens, grammar, Everything(retries=2))
+    assert text.count("Step ") == 2  # the answer still finishes
+    assert stats["refused"] == 4  # two refusals at each of the two steps

@@ -240,3 +240,26 @@ def test_ban_ignored_for_steps_the_grammar_cannot_write() -> None:
     g = build_gbnf(spec)
     assert not admits(g, "Phase 1.\nStep 1. Lift the car.\n")
     assert admits(g, "Phase 1.\nStep 1. Put car at.\n")
+
+
+BANNED_VERBS = GrammarSpec(
+    phases=(1, 1), steps=(1, 2), max_step_words=5, verbs=("pick", "place", "pick up"),
+    banned_steps=("Pick the wheel", "Place the wheel on the hub", "Insert screws"),
+)
+
+
+@pytest.mark.parametrize(
+    ("step", "ok"),
+    [
+        ("Pick the wheel", False),
+        ("Place the wheel on the hub", False),
+        ("Pick the paste", True),
+        ("Pick the wheel nut", True),
+        ("Place the wheel", True),
+        ("Pick up the wheel", True),  # phrasal verbs are not followed through the ban
+        ("Insert screws", False),  # not a listed verb at all
+        ("Move the wheel", False),
+    ],
+)
+def test_banned_steps_with_a_verb_whitelist(step: str, ok: bool) -> None:
+    assert admits(build_gbnf(BANNED_VERBS), f"Phase 1.\nStep 1. {step}.\n") is ok

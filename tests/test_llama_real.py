@@ -43,6 +43,7 @@ DECODED = [
     GrammarSpec(phases=(1, 1), steps=(1, 2), verbs=VERBS[2], max_step_words=5),
     GrammarSpec(phases=(1, 1), steps=(1, 2), max_step_words=1),
     GrammarSpec(phases=(1, 2), steps=(1, 2), max_step_words=5, **BANS[1]),  # type: ignore[arg-type]
+    GrammarSpec(phases=(1, 1), steps=(2, 3), verbs=VERBS[1], max_step_words=5, **BANS[1]),  # type: ignore[arg-type]
 ]
 
 

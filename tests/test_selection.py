@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from localbt.errors import UsageError
-from localbt.selection import Candidate, Weights, best_of, score_candidate
+from localbt.selection import Candidate, Weights, best_of, same_task_first, score_candidate
 from localbt.tree import TaskTree, three_layer
 
 WHEEL = TaskTree("Wheel assembly", three_layer("Wheel assembly", [
@@ -58,3 +58,19 @@ def test_phase_count_counts(encoder) -> None:  # type: ignore[no-untyped-def]
 def test_best_of_nothing_is_refused() -> None:
     with pytest.raises(UsageError):
         best_of([], task="t")
+
+
+def test_the_kb_tree_of_the_very_task_is_the_only_source() -> None:
+    desk = TaskTree("Desk assembly", GOOD.root, id="desk-assembly")
+    found = [(WHEEL, 0.7), (desk, 0.6)]
+    assert same_task_first(found, "Desk assembly in 2 phases") == [(desk, 0.6)]
+    assert same_task_first(found, "Chair assembly") == found
+
+
+@pytest.mark.encoder
+def test_copying_the_very_task_scores_as_on_target(encoder) -> None:  # type: ignore[no-untyped-def]
+    desk = TaskTree("Desk assembly", GOOD.root, id="desk-assembly")
+    own = score_candidate(GOOD, desk, task="Desk assembly", encoder=encoder)
+    assert own.source_copy_rate == 0.0 and own.target_affinity is None
+    other = score_candidate(GOOD, WHEEL, task="Desk assembly", encoder=encoder)
+    assert own.total >= other.total

@@ -62,6 +62,8 @@ class CallRecord:
     max_tokens: int | None = None
     sampling: dict[str, float] = field(default_factory=dict)
     grammar: str | None = None
+    #: Steps a ``LineGuard`` sent back during this call, each with the reason.
+    refused: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict; the grammar text itself is left out (its sha256 identifies it)."""
@@ -73,6 +75,21 @@ class CallRecord:
 
 def grammar_sha256(grammar: str | None) -> str | None:
     return None if grammar is None else hashlib.sha256(grammar.encode("utf-8")).hexdigest()
+
+
+class LineGuard(Protocol):
+    """Checks an answer while it is decoded (``localbt.stepguard.StepGuard``).
+
+    ``checkpoint(text)``: a line the guard may refuse begins here (the decoder keeps a snapshot).
+    ``refuse(text)``: ``text`` ends with a finished line; True sends the decoder back to the last
+    snapshot to start that line differently. At most ``retries`` refusals per snapshot.
+    """
+
+    retries: int
+
+    def checkpoint(self, text: str) -> bool: ...
+
+    def refuse(self, text: str) -> bool: ...
 
 
 @runtime_checkable
@@ -96,4 +113,5 @@ class Decoder(Protocol):
         stop: Sequence[str] = (),
         purpose: str = "complete",
         sampling: Sampling | None = None,
+        guard: LineGuard | None = None,
     ) -> Completion: ...

@@ -16,6 +16,7 @@ from localbt.llm.base import (
     FINISH_STOP,
     CallRecord,
     Completion,
+    LineGuard,
     Sampling,
     grammar_sha256,
 )
@@ -61,7 +62,9 @@ class FakeDecoder:
         stop: Sequence[str] = (),
         purpose: str = "complete",
         sampling: Sampling | None = None,
+        guard: LineGuard | None = None,
     ) -> Completion:
+        # ``guard`` is accepted and not applied: a script has no second-best continuation.
         if self._queue:
             text = self._queue.popleft()
         elif self._fn is not None:

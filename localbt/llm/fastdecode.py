@@ -18,11 +18,30 @@ from __future__ import annotations
 import ctypes
 from collections import deque
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 from localbt.errors import DecodeError, UsageError
+from localbt.llm.base import LineGuard
 
 __all__ = ["greedy_decode", "tokenize_prompt", "grammar_sampler"]
+
+
+@dataclass
+class _Snapshot:
+    """The decoder state at a checkpoint, enough to decode again from there."""
+
+    n_past: int  # tokens in the KV cache (the last accepted token is still pending)
+    pending: list[int]
+    completion: list[int]
+    raw: bytes
+    grammar: Any  # a clone of the grammar sampler
+    penalties: Any  # a clone of the penalties sampler
+    window: deque[int]
+    counts: dict[int, int]
+    banned: list[int] = field(default_factory=list)  # first tokens refused from here
+    first: int | None = None  # the token chosen first after the snapshot, this time
+
 
 # llama-cpp-python's structured layout of ``llama_token_data`` (id int32, logit f32, p f32).
 _TOKEN_DATA_FIELDS = [("id", "<i4"), ("logit", "<f4"), ("p", "<f4")]
@@ -125,6 +144,7 @@ def greedy_decode(
     presence_penalty: float,
     repeat_penalty: float,
     stats: dict[str, int] | None = None,
+    guard: LineGuard | None = None,
 ) -> tuple[list[int], str, str]:
     """Greedy (temperature 0) completion of ``prompt_tokens`` on a ready ``llama_cpp.Llama``.
 
@@ -135,7 +155,14 @@ def greedy_decode(
     "length"). ``grammar`` is GBNF text with a ``root`` rule, or None for free text.
     ``stats``, when given, receives counts: ``prompt_evaluated`` (prompt tokens actually
     evaluated; fewer than the prompt when a cached prefix was reused), ``sampled`` and
-    ``rejected`` (steps where the grammar refused the argmax and the full vocabulary was masked).
+    ``rejected`` (steps where the grammar refused the argmax and the full vocabulary was masked)
+    and ``refused`` (lines the ``guard`` sent back).
+
+    ``guard`` (optional) checks the answer line by line: at each point where
+    ``guard.checkpoint(text)`` is true the decoder keeps a snapshot (KV length, grammar and
+    penalty state); when ``guard.refuse(text)`` refuses a finished line, it returns to the last
+    snapshot, forbids there the token it chose first last time, and decodes on. At most
+    ``guard.retries`` refusals per snapshot: then the line stays.
     """
     import llama_cpp
     import numpy as np
@@ -190,6 +217,8 @@ def greedy_decode(
             stats["prompt_evaluated"] = len(pending)
             stats.setdefault("sampled", 0)
             stats.setdefault("rejected", 0)
+            stats.setdefault("refused", 0)
+        snap: _Snapshot | None = None
         while True:
             if pending:
                 llama.eval(pending)
@@ -212,10 +241,16 @@ def greedy_decode(
                 scores[ids] = small["logit"]
             else:
                 scores = logits
-            token = int(np.argmax(scores))
+            # Right after a snapshot the guard's refused first tokens are out of the running.
+            first_after_snap = snap is not None and snap.first is None
+            candidates = scores
+            if first_after_snap and snap.banned:  # type: ignore[union-attr]
+                candidates = scores.copy()
+                candidates[snap.banned] = -np.inf  # type: ignore[union-attr]
+            token = int(np.argmax(candidates))
             if gsmpl is not None:
                 one["id"][0] = token
-                one["logit"][0] = scores[token]
+                one["logit"][0] = candidates[token]
                 one_arr.size = 1
                 one_arr.selected = -1
                 llama_cpp.llama_sampler_apply(gsmpl, ctypes.byref(one_arr))
@@ -231,20 +266,18 @@ def greedy_decode(
                             selected=-1,
                             sorted=False,
                         )
-                    full["id"] = np.arange(n_vocab, dtype=np.int32)
-                    full["logit"] = scores
-                    full["p"] = 0.0
-                    full_arr.size = n_vocab
-                    full_arr.selected = -1
-                    llama_cpp.llama_sampler_apply(gsmpl, ctypes.byref(full_arr))
-                    masked = full["logit"]
-                    token = int(np.argmax(masked))
-                    if masked[token] == -np.inf:
+                    token = _masked_argmax(gsmpl, full, full_arr, candidates, n_vocab)
+                    if token < 0 and candidates is not scores:
+                        # The grammar allows nothing but refused starts: keep a refused one.
+                        token = _masked_argmax(gsmpl, full, full_arr, scores, n_vocab)
+                    if token < 0:
                         raise DecodeError(
                             "the grammar allows no token after "
                             f"{raw.decode('utf-8', errors='replace')[-60:]!r}"
                         )
                 llama_cpp.llama_sampler_accept(gsmpl, token)
+            if first_after_snap:
+                snap.first = token  # type: ignore[union-attr]
             llama_cpp.llama_sampler_accept(penalties, token)
             if stats is not None:
                 stats["sampled"] += 1
@@ -290,11 +323,74 @@ def greedy_decode(
                 finish_reason = "length"
                 break
             pending = [token]
+            if guard is not None:
+                decoded = all_text.decode("utf-8", errors="ignore")
+                if (
+                    b"\n" in piece
+                    and snap is not None
+                    and len(snap.banned) < guard.retries
+                    and snap.first is not None
+                    and guard.refuse(decoded[: decoded.rindex("\n") + 1])
+                ):
+                    if stats is not None:
+                        stats["refused"] += 1
+                    snap.banned.append(snap.first)
+                    snap.first = None
+                    llama._ctx.kv_cache_seq_rm(-1, snap.n_past, -1)
+                    llama.n_tokens = snap.n_past
+                    pending, completion, raw = list(snap.pending), list(snap.completion), snap.raw
+                    window, counts, multibyte_fix = deque(snap.window), dict(snap.counts), 0
+                    llama_cpp.llama_sampler_free(penalties)
+                    penalties = llama_cpp.llama_sampler_clone(snap.penalties)
+                    if gsmpl is not None:
+                        llama_cpp.llama_sampler_free(gsmpl)
+                        gsmpl = llama_cpp.llama_sampler_clone(snap.grammar)
+                    continue
+                if guard.checkpoint(decoded):
+                    _free_snapshot(snap)
+                    snap = _Snapshot(
+                        n_past=llama.n_tokens,
+                        pending=list(pending),
+                        completion=list(completion),
+                        raw=raw,
+                        grammar=None if gsmpl is None else llama_cpp.llama_sampler_clone(gsmpl),
+                        penalties=llama_cpp.llama_sampler_clone(penalties),
+                        window=deque(window),
+                        counts=dict(counts),
+                    )
     finally:
         llama_cpp.llama_sampler_free(penalties)
         if gsmpl is not None:
             llama_cpp.llama_sampler_free(gsmpl)
+        _free_snapshot(snap)
     return completion, text.decode("utf-8", errors="ignore"), finish_reason
+
+
+def _masked_argmax(gsmpl: Any, full: Any, full_arr: Any, scores: Any, n_vocab: int) -> int:
+    """The best token the grammar allows under ``scores``, or -1 when it allows none."""
+    import llama_cpp
+    import numpy as np
+
+    full["id"] = np.arange(n_vocab, dtype=np.int32)
+    full["logit"] = scores
+    full["p"] = 0.0
+    full_arr.size = n_vocab
+    full_arr.selected = -1
+    llama_cpp.llama_sampler_apply(gsmpl, ctypes.byref(full_arr))
+    masked = full["logit"]
+    token = int(np.argmax(masked))
+    return -1 if masked[token] == -np.inf else token
+
+
+def _free_snapshot(snap: _Snapshot | None) -> None:
+    import llama_cpp
+
+    if snap is None:
+        return
+    if snap.grammar is not None:
+        llama_cpp.llama_sampler_free(snap.grammar)
+    llama_cpp.llama_sampler_free(snap.penalties)
+    snap.grammar = snap.penalties = None
 
 
 def _raw_piece(llama: Any, token: int) -> bytes:

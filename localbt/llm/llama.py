@@ -29,6 +29,7 @@ from localbt.llm.base import (
     FINISH_STOP,
     CallRecord,
     Completion,
+    LineGuard,
     Sampling,
     grammar_sha256,
 )
@@ -177,6 +178,7 @@ class LlamaDecoder:
         stop: Sequence[str] = (),
         purpose: str = "complete",
         sampling: Sampling | None = None,
+        guard: LineGuard | None = None,
     ) -> Completion:
         if max_tokens < 1:
             raise DecodeError(f"{purpose}: max_tokens must be at least 1, got {max_tokens}")
@@ -194,7 +196,8 @@ class LlamaDecoder:
                     f"{self.model_id} ({self._n_ctx} tokens)"
                 )
         start = time.perf_counter()
-        n_out, text, finish = self._decode(tokens, grammar, budget, stop, sampling)
+        stats: dict[str, int] = {}
+        n_out, text, finish = self._decode(tokens, grammar, budget, stop, sampling, guard, stats)
         seconds = time.perf_counter() - start
         completion = Completion(
             text=text,
@@ -217,6 +220,7 @@ class LlamaDecoder:
                 max_tokens=budget,
                 sampling=sampling.to_json(),
                 grammar=grammar,
+                refused=list(getattr(guard, "refused", ())),
             )
         )
         return completion
@@ -248,8 +252,13 @@ class LlamaDecoder:
         max_tokens: int,
         stop: Sequence[str],
         sampling: Sampling,
+        guard: LineGuard | None = None,
+        stats: dict[str, int] | None = None,
     ) -> tuple[int, str, str]:
-        """The one decode loop: greedy from an empty cache. Returns (tokens out, text, finish)."""
+        """The one decode loop: greedy from an empty cache. Returns (tokens out, text, finish).
+
+        ``guard`` works on the fast path only; ``LOCALBT_DECODE=llama`` (llama-cpp-python's
+        own loop, kept as the reference) decodes without it."""
         llama = self._llama
         llama.reset()
         if os.environ.get(DECODE_ENV, "auto") != "llama":
@@ -268,6 +277,8 @@ class LlamaDecoder:
                     frequency_penalty=sampling.frequency_penalty,
                     presence_penalty=sampling.presence_penalty,
                     repeat_penalty=sampling.repeat_penalty,
+                    stats=stats,
+                    guard=guard,
                 )
                 return len(out), text, finish
         compiled = self._compile(grammar) if grammar is not None else None

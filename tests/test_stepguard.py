@@ -1,0 +1,73 @@
+"""The decode-time step guard: which finished lines it refuses, and where steps begin."""
+
+from __future__ import annotations
+
+from localbt.generate import GenerationSettings, step_guard
+from localbt.stepguard import StepGuard
+from tests.paper_trees import WHEEL
+
+
+def test_checkpoints_are_where_a_step_text_begins() -> None:
+    g = StepGuard()
+    assert g.checkpoint("Phase 1.\nStep 1.")
+    assert g.checkpoint("Phase 1.\nStep 1. ")
+    assert g.checkpoint("Phase 1.\nStep 1. Pick the cup;\nStep 12.")
+    assert not g.checkpoint("Phase 1.\nStep 1. Pick")
+    assert not g.checkpoint("Phase 1.")
+    assert not g.checkpoint("Phase 1.\nStep 1. Pick the cup;\n")
+
+
+def test_a_repeated_step_is_refused_with_its_reason() -> None:
+    g = StepGuard()
+    text = "Phase 1.\nStep 1. Insert the screws;\nPhase 2.\nStep 1. Insert screws;\n"
+    assert g.refuse(text)
+    assert g.refused == ["Insert screws (repeats an earlier step)"]
+    assert not g.refuse("Phase 1.\nStep 1. Insert the screws;\nStep 2. Tighten the screws.\n")
+
+
+def test_phase_lines_and_first_steps_are_never_refused() -> None:
+    g = StepGuard(source_steps=["Lift the car"])
+    assert not g.refuse("Phase 1.\n")
+    assert not g.refuse("Phase 1.\nStep 1. Pick the RAM;\n")
+    assert g.refuse("Phase 1.\nStep 1. Lift the car;\n")  # a source copy
+    assert g.refused == ["Lift the car (copies a source step)"]
+
+
+def test_repeats_can_be_allowed_and_off_target_steps_refused() -> None:
+    g = StepGuard(check_repeats=False, off_target=lambda step: "wheel" in step)
+    assert not g.refuse("Phase 1.\nStep 1. Pick the RAM;\nStep 2. Pick the RAM;\n")
+    assert g.refuse("Phase 1.\nStep 1. Pick the wheel;\n")
+    assert "closer to the source task" in g.refused[0]
+
+
+def test_settings_decide_the_guard() -> None:
+    off = GenerationSettings(refuse_repeats=False, refuse_source_copies=False,
+                             refuse_off_target=False)
+    assert step_guard(WHEEL, "Desktop assembly", off) is None
+    g = step_guard(WHEEL, "Desktop assembly", GenerationSettings())
+    assert g is not None and "Align wheel with wheel hub" in g.source_steps
+    # Copying is right when the source's task is the target itself.
+    same = step_guard(WHEEL, "Wheel assembly in 3 phases", GenerationSettings())
+    assert same is not None and not same.source_steps
+
+
+def test_the_off_target_judge_uses_the_encoder(encoder) -> None:  # type: ignore[no-untyped-def]
+    from localbt.stepguard import affinity_judge
+
+    calls: list[int] = []
+
+    def get() -> object:
+        calls.append(1)
+        return encoder
+
+    judge = affinity_judge("Desktop assembly", "Wheel assembly", get)
+    assert not calls  # nothing loaded before the first judgement
+    assert judge("Align the wheel with the wheel hub")
+    assert not judge("Insert the RAM into the motherboard slot")
+    assert calls == [1]
+
+
+def test_the_very_task_gets_no_copy_or_off_target_refusal() -> None:
+    g = step_guard(WHEEL, "Wheel assembly", GenerationSettings())
+    assert g is not None and g.off_target is None and g.check_repeats
+    assert step_guard(WHEEL, "Desktop assembly", GenerationSettings()).off_target is not None  # type: ignore[union-attr]
