@@ -27,7 +27,7 @@ from localbt.config import VERSION
 from localbt.errors import LocalBTError, UsageError
 from localbt.fsutil import atomic_write_bytes, atomic_write_text
 from localbt.jobs import Job, check_options
-from localbt.tree import TaskTree
+from localbt.tree import TaskTree, actions
 
 TREE_FILES: tuple[str, ...] = ("tree.json", "tree.xml", "tree.txt", "calls.jsonl")
 PARTIAL_PREFIX = ".partial-"
@@ -180,16 +180,20 @@ def write_job(out: Path, job: Job, result: GenerationResultLike) -> Path:
 
 def _outcome_from_folder(job: Job, job_dir: Path) -> JobOutcome:
     from localbt.export import treejson
-    from localbt.tree import actions
 
-    tree = treejson.read_tree(job_dir / "tree.json")
+    return _tree_outcome(job, "skipped", treejson.read_tree(job_dir / "tree.json"))
+
+
+def _tree_outcome(job: Job, status: str, tree: TaskTree, **extra: Any) -> JobOutcome:
+    """The outcome of a job that has a tree: its source and Action count go in the summary."""
     return JobOutcome(
         job.id,
         job.task,
         job.line,
-        "skipped",
+        status,
         source=tree.source.id if tree.source else None,
         actions=len(actions(tree.root)),
+        **extra,
     )
 
 
@@ -291,18 +295,7 @@ def _run_one(
         write_job(out, job, result)
     except LocalBTError as exc:
         return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: {exc}")
-    from localbt.tree import actions
-
-    tree = result.tree
-    return JobOutcome(
-        job.id,
-        job.task,
-        job.line,
-        "ok",
-        source=tree.source.id if tree.source else None,
-        actions=len(actions(tree.root)),
-        seconds=round(time.monotonic() - began, 3),
-    )
+    return _tree_outcome(job, "ok", result.tree, seconds=round(time.monotonic() - began, 3))
 
 
 def _write_summary(out: Path, report: BatchReport, *, total: int) -> None:

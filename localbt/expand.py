@@ -121,9 +121,7 @@ class Expander:
         """The node that replaces the Action ``step``: itself, or a Sequence of sub-steps; with
         a Fallback + Condition above it when the step has extra specification (unless
         ``guarded``: it already has one)."""
-        g = ground_step(step)
-        best, score = best_match(g.verb, self.profile)
-        primitive = score >= self.profile.threshold
+        g, best, score, primitive = self._grade(step)
         cond = None if guarded else condition_text(g)
         slot = len(self.reports)
         node: Node = action(step)
@@ -196,6 +194,12 @@ class Expander:
 
     # -- helpers -------------------------------------------------------------------------------
 
+    def _grade(self, step: str) -> tuple[GroundedStep, str, float, bool]:
+        """The step read, its closest capability verb and score, and the primitive verdict."""
+        g = ground_step(step)
+        best, score = best_match(g.verb, self.profile)
+        return g, best, score, score >= self.profile.threshold
+
     def _decompose(self, step: str, *, ban_source: bool = False) -> list[str] | str:
         """Sub-steps from the decoder, or a note saying why there are none (cached per step).
 
@@ -265,9 +269,7 @@ class Expander:
 
     def _verb_leaf(self, sub: str, path: str, depth: int) -> Node:
         """A verb-restricted sub-step: a leaf, primitive when its verb is a capability verb."""
-        g: GroundedStep = ground_step(sub)
-        best, score = best_match(g.verb, self.profile)
-        primitive = score >= self.profile.threshold
+        g, best, score, primitive = self._grade(sub)
         cond = condition_text(g)
         self.reports.append(
             StepReport(

@@ -180,8 +180,9 @@ def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> S
     """The decode-time guard the settings ask for, or None when every refusal is off."""
     from localbt.selection import same_task
 
-    copies = settings.refuse_source_copies and not same_task(source.task, target)
-    off_target = settings.refuse_off_target and not same_task(source.task, target)
+    other_task = not same_task(source.task, target)
+    copies = settings.refuse_source_copies and other_task
+    off_target = settings.refuse_off_target and other_task
     if not (settings.refuse_repeats or copies or off_target):
         return None
     judge = None
