@@ -8,7 +8,7 @@ PIP    := $(PY) -m pip
 STAMP  := $(VENV)/.localbt-setup
 DEMO_OUT ?= demo-out
 
-.PHONY: setup demo test test-fast bench clean-venv
+.PHONY: setup demo test test-fast bench docs clean-venv
 
 setup: $(STAMP)
 
@@ -57,6 +57,12 @@ test-fast: setup
 
 bench: setup
 	$(PY) scripts/bench_decode.py
+
+# The documents written from real runs of the default model (about half an hour on 2 cores):
+# the paper's case study and the construction figures (with its grounding calibration table).
+docs: setup
+	$(PY) scripts/case_study.py
+	$(PY) scripts/construct_report.py --recursive-sample 4
 
 clean-venv:
 	rm -rf $(VENV)

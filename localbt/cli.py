@@ -1,8 +1,8 @@
 """The ``localbt`` command: a click group, and the only place errors become exit codes.
 
-Subcommands live in ``localbt/commands/`` (one module per area). They must keep heavy imports
-(llama_cpp, torch, faiss, sentence_transformers) inside their function bodies so that
-``localbt --help`` answers instantly.
+Subcommands live in ``localbt/commands/`` (one module per area). The heavy libraries (llama_cpp,
+torch, faiss, sentence_transformers, behaviortreepy, matplotlib) are imported only where they
+are used, inside functions, so that ``localbt --help`` answers instantly.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ import sys
 
 import click
 
+from localbt.commands import COMMANDS
 from localbt.config import VERSION
 from localbt.errors import LocalBTError
 
@@ -21,14 +22,8 @@ def cli() -> None:
     """Turn a one-line robot task into a complete, executable behavior tree, offline."""
 
 
-def _register() -> None:
-    from localbt.commands import ALL_COMMANDS
-
-    for command in ALL_COMMANDS():
-        cli.add_command(command)
-
-
-_register()
+for _command in COMMANDS:
+    cli.add_command(_command)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,11 +5,13 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+from localbt.errors import UsageError
+
 #: Program version; also written into every batch manifest and index manifest.
 VERSION = "0.1.0"
 
-#: The repository root when running from a checkout (the shipped ``kb/`` and ``models/`` live
-#: there); the installed package carries copies under ``localbt/_data`` only if packaged that way.
+#: The repository root: the shipped ``kb/`` and ``models/`` are read from the checkout (the
+#: package is installed editable); ``$LOCALBT_KB`` and ``$LOCALBT_MODELS`` point elsewhere.
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
 
@@ -27,14 +29,17 @@ DEFAULT_EXPAND_DEPTH = 3
 
 #: Cache directory for assembled models and persisted indexes.
 CACHE_ENV = "LOCALBT_CACHE"
+#: Folders that replace the shipped ``kb/`` and ``models/``.
+KB_ENV = "LOCALBT_KB"
+MODELS_ENV = "LOCALBT_MODELS"
 
 
 def default_kb_dir() -> Path:
-    return Path(os.environ.get("LOCALBT_KB", REPO_DIR / "kb"))
+    return Path(os.environ.get(KB_ENV, REPO_DIR / "kb"))
 
 
 def models_dir() -> Path:
-    return Path(os.environ.get("LOCALBT_MODELS", REPO_DIR / "models"))
+    return Path(os.environ.get(MODELS_ENV, REPO_DIR / "models"))
 
 
 def cache_dir() -> Path:
@@ -53,12 +58,8 @@ def threads() -> int:
     try:
         value = int(raw)
     except ValueError:
-        from localbt.errors import UsageError
-
         raise UsageError(f"{THREADS_ENV}={raw!r} is not a whole number") from None
     if value < 1:
-        from localbt.errors import UsageError
-
         raise UsageError(f"{THREADS_ENV}={raw!r} must be at least 1")
     return value
 

@@ -1,8 +1,8 @@
 """Task text in, complete tree out: the method's steps wired together, each heavy part loaded once.
 
     task -> parse options -> retrieve top-k sources -> one Phase-Step fragment per source
-         -> keep the best (``localbt.selection``) -> ground / expand / add conditions
-         -> the complete tree (``localbt.construct``)
+         -> keep the best (``localbt.generation.selection``) -> ground / expand / add conditions
+         -> the complete tree (``localbt.construction.construct``)
 
 A ``Pipeline`` owns one decoder (one model) and shares the process-wide encoder and KB
 retriever, so a batch of many jobs loads every model file once.
@@ -11,13 +11,20 @@ retriever, so a batch of many jobs loads every model file once.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from localbt.errors import UsageError
-from localbt.generate import GenerationSettings, generate_fragment
-from localbt.grammar import MAX_PHASES
+from localbt.construction.capabilities import default_profile, load_profile, parse_verbs
+from localbt.construction.construct import construct
+from localbt.encoder import ENCODER_ID
+from localbt.errors import KBError, UsageError
+from localbt.generation.fragment import GenerationSettings, generate_fragment
+from localbt.generation.grammar import MAX_PHASES
+from localbt.generation.selection import Candidate, best_of, same_task, same_task_first
+from localbt.kb.retrieve import get_retriever
+from localbt.kb.store import load_kb
+from localbt.llm import presets
 from localbt.llm.base import CallRecord, Decoder
 from localbt.taskspec import TaskSpec, parse_task
 from localbt.tree import TaskTree
@@ -34,6 +41,9 @@ EXPANSION_STEPS = (2, 4)
 DEFAULT_BEST_OF = 3
 #: Scores are rounded before they are written, so that tree files do not carry float noise.
 SCORE_DIGITS = 4
+#: With ``holdout``, retrieval looks this many entries deeper, so that leaving out the task's own
+#: tree (and any copy of it under another id) still leaves ``best_of`` sources.
+HOLDOUT_MARGIN = 8
 
 
 @dataclass
@@ -47,8 +57,23 @@ class GenerationResult:
     candidates: list[dict[str, Any]] = field(default_factory=list)
 
 
+@dataclass
+class FragmentResult:
+    """The model's 3-layer fragment, the source tree it was prompted with, and its LLM calls."""
+
+    fragment: TaskTree
+    source: TaskTree
+    calls: list[CallRecord] = field(default_factory=list)
+    candidates: list[dict[str, Any]] = field(default_factory=list)
+
+
 class Pipeline:
-    """One model, one knowledge base, one set of settings; ``generate`` is called per task."""
+    """One model, one knowledge base, one set of settings; ``generate`` is called per task.
+
+    ``holdout`` leaves out of retrieval every KB entry whose task is the target itself, so that
+    generation is measured on tasks the KB does not hold (``localbt eval --holdout``); a source
+    named with ``source=`` is used as it is.
+    """
 
     def __init__(
         self,
@@ -60,19 +85,20 @@ class Pipeline:
         decoder: Decoder | None = None,
         best_of: int = DEFAULT_BEST_OF,
         expand: str = DEFAULT_EXPAND,
+        holdout: bool = False,
     ) -> None:
         if best_of < 1:
             raise UsageError(f"best-of must be at least 1, got {best_of}")
         if decoder is None:
-            from localbt.models import load_decoder
 
-            decoder = load_decoder(model, threads=threads)
+            decoder = presets.load_decoder(model, threads=threads)
         self.decoder = decoder
         self.model = model
         self.kb_dir = Path(kb_dir) if kb_dir is not None else None
         self.settings = settings or GenerationSettings()
         self.best_of = best_of
         self.expand = expand
+        self.holdout = holdout
         self._kb_cache: Any = None
 
     # -- parts, loaded on first use -------------------------------------------------------
@@ -80,21 +106,17 @@ class Pipeline:
     def _kb(self) -> Any:
         """The knowledge base, read once per pipeline (a batch reads its files once)."""
         if self._kb_cache is None:
-            from localbt.kb.store import load_kb
 
             self._kb_cache = load_kb(self.kb_dir)
         return self._kb_cache
 
     def _retriever(self) -> Any:
-        from localbt.kb.retrieve import get_retriever
 
         return get_retriever(self.kb_dir)
 
     def describe(self) -> dict[str, Any]:
         """What a manifest needs to reproduce this pipeline's output."""
-        from dataclasses import asdict
 
-        from localbt.embed import ENCODER_ID
 
         model: dict[str, Any] = {
             "id": getattr(self.decoder, "model_id", str(self.model)),
@@ -102,11 +124,10 @@ class Pipeline:
         }
         path = getattr(self.decoder, "path", None)
         if path is not None:
-            from localbt.models import file_sha256
 
             model["file"] = Path(path).name
-            model["sha256"] = file_sha256(Path(path))
-        return {
+            model["sha256"] = presets.file_sha256(Path(path))
+        described: dict[str, Any] = {
             "model": model,
             "threads": getattr(self.decoder, "threads", None),
             "seed": getattr(self.decoder, "seed", None),
@@ -118,6 +139,9 @@ class Pipeline:
             "kb": {"path": str(self.kb_dir) if self.kb_dir else "kb/", "content_hash": self._kb().content_hash},
             "grammar": "localbt.grammar Phase-Step GBNF, built per request (sha256 per call in calls.jsonl)",
         }
+        if self.holdout:  # only when set, so that the manifests of ordinary runs keep their bytes
+            described["holdout"] = True
+        return described
 
     # -- the method ------------------------------------------------------------------------
 
@@ -142,7 +166,6 @@ class Pipeline:
         if spec.verbs and strategy == "recursive":
             # The task already restricts the verbs: its fragment is built from them.
             strategy = "none"
-        from localbt.construct import construct
 
         built = construct(
             fragment,
@@ -162,6 +185,18 @@ class Pipeline:
             candidates=candidates,
         )
 
+    def fragment(
+        self, task: str, *, source: str | None = None, phases: int | None = None
+    ) -> FragmentResult:
+        """The 3-layer fragment ``generate`` grows its tree from, without construction: the same
+        retrieval and best-of-k, nothing grounded or expanded (what ``localbt eval`` measures)."""
+        spec = parse_task(task)
+        phases = self._check_phases(spec, phases)
+        first_call = len(self.decoder.calls)
+        fragment, source_tree, candidates = self._best_fragment(spec, source, phases)
+        calls = list(self.decoder.calls[first_call:])
+        return FragmentResult(fragment, source_tree, calls, candidates)
+
     def _check_phases(self, spec: TaskSpec, phases: int | None) -> int | None:
         if phases is None:
             return None
@@ -172,7 +207,6 @@ class Pipeline:
         return phases
 
     def _profile(self, profile: str | None, verbs: str | tuple[str, ...] | None) -> Any:
-        from localbt.capabilities import default_profile, load_profile, parse_verbs
 
         robot = load_profile(profile) if profile else default_profile()
         if verbs:
@@ -183,15 +217,23 @@ class Pipeline:
         kb = self._kb()
         if source is not None:
             return [(kb.get(source), None)]
-        from localbt.selection import same_task_first
 
-        ranked = self._retriever().search(spec.core, self.best_of, normalize=False)
+        depth = self.best_of + (HOLDOUT_MARGIN if self.holdout else 0)
+        ranked = self._retriever().search(spec.core, depth, normalize=False)
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
-        return same_task_first(found, spec.text)
+        if not self.holdout:
+            return same_task_first(found, spec.text)
+        others = [pair for pair in found if not same_task(pair[0].task, spec.text)]
+        if not others:
+            raise KBError(f"holdout: no KB entry other than {spec.text!r} in the top {depth}")
+        return others[: self.best_of]
 
     def _best_fragment(
         self, spec: TaskSpec, source: str | None, phases: int | None
     ) -> tuple[TaskTree, TaskTree, list[dict[str, Any]]]:
+        """One fragment per source, the best kept. A candidate whose decode fails raises its
+        ``DecodeError`` and so fails the task: the other candidates are not a silent fallback,
+        so what is measured (``localbt eval``) is what a user gets."""
         sources = self._sources(spec, source)
         fragments = [
             generate_fragment(spec, src, self.decoder, phases=phases, settings=self.settings, score=score)
@@ -199,7 +241,6 @@ class Pipeline:
         ]
         if len(fragments) == 1:
             return fragments[0], sources[0][0], []
-        from localbt.selection import Candidate, best_of
 
         ranked = best_of(
             [Candidate(tree, src, rank) for rank, (tree, (src, _)) in enumerate(zip(fragments, sources))],

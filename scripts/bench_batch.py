@@ -31,9 +31,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "scripts"))
+from localbt.config import REPO_DIR
+from localbt.formats.phasestep import parse
+from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
+from localbt.generation.prompts import CHAT_INSTRUCTION, expansion_target, phase_step_prompt
+from localbt.kb.store import load_kb
+from localbt.llm.base import Sampling
+from localbt.llm.fastdecode import greedy_decode
+from localbt.llm.presets import load_decoder
 
 #: 30 targets shaped like the paper's evaluation set: 15 assembly, 5 logistics packaging,
 #: 5 kitchen cooking, 5 household cleaning; each with the KB source its domain suggests.
@@ -54,7 +59,8 @@ JOBS: tuple[tuple[str, str], ...] = tuple(
         "Vacuum the living room")]
 )
 
-PENALTIES = {"frequency_penalty": 0.2, "presence_penalty": 0.0, "repeat_penalty": 1.0}
+#: The decoder's own repetition settings (the paper's frequency penalty 0.2).
+PENALTIES = Sampling().to_json()
 
 
 def _naive(llama: Any, tokens: list[int], grammar: str, max_tokens: int) -> str:
@@ -68,22 +74,19 @@ def _naive(llama: Any, tokens: list[int], grammar: str, max_tokens: int) -> str:
 
 
 def _fast(llama: Any, tokens: list[int], grammar: str, max_tokens: int) -> str:
-    from localbt.llm.fastdecode import greedy_decode
-
     return greedy_decode(llama, tokens, grammar, max_tokens, [], **PENALTIES)[1]
 
 
 def run_calls(model: str, threads: int, n_jobs: int, expand: int) -> int:
-    from bench_decode import load_llama, prompt_tokens
+    decoder = load_decoder(model, threads=threads)
+    llama = decoder._llama  # the raw llama_cpp.Llama: both loops decode on the same one
 
-    from localbt.grammar import GrammarSpec, build_gbnf, max_tokens
-    from localbt.kb.store import load_kb
-    from localbt.phasestep import parse
-    from localbt.prompts import CHAT_INSTRUCTION, expansion_target, phase_step_prompt
+    def prompt_tokens(text: str) -> list[int]:
+        """The tokens localbt's decoder sends (chat models get their template around it)."""
+        return list(decoder.tokenize(decoder.format_prompt(text)))
 
-    llama, name, prompting = load_llama(model, threads)
     kb = load_kb()
-    instruction = CHAT_INSTRUCTION if prompting == "chat" else None
+    instruction = CHAT_INSTRUCTION if decoder.prompt_style == "chat" else None
     frag_spec = GrammarSpec(phases=(2, 4), steps=(2, 4), max_step_words=10)
     exp_spec = GrammarSpec.exact(1, (2, 4), max_step_words=10)
     grammars = {"fragment": build_gbnf(frag_spec), "expansion": build_gbnf(exp_spec)}
@@ -98,7 +101,7 @@ def run_calls(model: str, threads: int, n_jobs: int, expand: int) -> int:
         for target, source_id in jobs:
             source = kb.get(source_id)
             prompt = phase_step_prompt(source, target, instruction=instruction)
-            tokens = prompt_tokens(llama, prompting, prompt)
+            tokens = prompt_tokens(prompt)
             text = decode(llama, tokens, grammars["fragment"], budgets["fragment"])
             texts.append(text)
             n_calls += 1
@@ -108,17 +111,17 @@ def run_calls(model: str, threads: int, n_jobs: int, expand: int) -> int:
                 steps = []
             for step in steps:
                 prompt = phase_step_prompt(source, expansion_target(step), instruction=instruction)
-                tokens = prompt_tokens(llama, prompting, prompt)
+                tokens = prompt_tokens(prompt)
                 texts.append(decode(llama, tokens, grammars["expansion"], budgets["expansion"]))
                 n_calls += 1
         return texts, time.perf_counter() - start, n_calls
 
     # Warm-up: page the weights in.
-    _fast(llama, prompt_tokens(llama, prompting, "Phase 1."), grammars["expansion"], 4)
+    _fast(llama, prompt_tokens("Phase 1."), grammars["expansion"], 4)
     naive_texts, naive_s, calls = batch(_naive)
     fast_texts, fast_s, _ = batch(_fast)
     same = naive_texts == fast_texts
-    print(f"{name}, {threads} threads, {len(jobs)} jobs, {calls} calls "
+    print(f"{decoder.model_id}, {threads} threads, {len(jobs)} jobs, {calls} calls "
           f"(fragment + up to {expand} expansions each)")
     print(f"  naive create_completion(grammar=...): {naive_s:8.1f} s  "
           f"{len(jobs) / naive_s * 60:6.2f} trees/min")
@@ -152,7 +155,7 @@ def run_program(
             cmd = [sys.executable, "-m", "localbt", "run", str(jobs_file), "--out", str(out),
                    "--model", model, "--threads", str(threads)]
             start = time.perf_counter()
-            proc = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
+            proc = subprocess.run(cmd, cwd=REPO_DIR, env=env, capture_output=True, text=True)
             times[label] = time.perf_counter() - start
             if proc.returncode not in (0, 1):
                 print(proc.stderr[-2000:], file=sys.stderr)

@@ -18,47 +18,23 @@ import os
 import statistics
 import sys
 import time
-from pathlib import Path
 from typing import Any
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
+from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt
+from localbt.kb.store import load_kb
+from localbt.llm.base import Sampling
+from localbt.llm.fastdecode import greedy_decode
+from localbt.llm.presets import load_decoder
 
-PENALTIES = {"frequency_penalty": 0.2, "presence_penalty": 0.0, "repeat_penalty": 1.0}
+#: The decoder's own repetition settings (the paper's frequency penalty 0.2).
+PENALTIES = Sampling().to_json()
 PACKAGED = ("gemma-3-270m", "smollm2-135m")
 
 
-def load_llama(name: str, threads: int) -> tuple[Any, str, str]:
-    """A raw llama_cpp.Llama for a preset name or GGUF path, plus its prompting style."""
-    import llama_cpp
-
-    from localbt.models import resolve
-
-    model = resolve(name)
-    llama = llama_cpp.Llama(
-        model_path=str(model.path), n_ctx=2048, n_batch=512, n_threads=threads,
-        n_threads_batch=threads, seed=0, verbose=False, logits_all=False,
-    )
-    return llama, model.name, model.prompting
-
-
-def prompt_tokens(llama: Any, prompting: str, text: str) -> list[int]:
+def prompt_tokens(decoder: Any, text: str) -> list[int]:
     """The tokens localbt's decoder sends (chat models get their template around the prompt)."""
-    if prompting == "chat":
-        from llama_cpp.llama_chat_format import Jinja2ChatFormatter
-
-        meta = llama.metadata
-
-        def tok(key: str) -> str:
-            tid = meta.get(key)
-            return "" if tid is None else llama._model.token_get_text(int(tid))
-
-        fmt = Jinja2ChatFormatter(template=meta["tokenizer.chat_template"],
-                                  eos_token=tok("tokenizer.ggml.eos_token_id"),
-                                  bos_token=tok("tokenizer.ggml.bos_token_id"),
-                                  add_generation_prompt=True)
-        text = fmt(messages=[{"role": "user", "content": text}]).prompt
-        return list(llama.tokenize(text.encode("utf-8"), add_bos=True, special=True))
-    return list(llama.tokenize(text.encode("utf-8"), add_bos=True, special=False))
+    return list(decoder.tokenize(decoder.format_prompt(text)))
 
 
 def via_create_completion(llama: Any, tokens: list[int], grammar: str | None,
@@ -77,8 +53,6 @@ def via_create_completion(llama: Any, tokens: list[int], grammar: str | None,
 
 def via_fast(llama: Any, tokens: list[int], grammar: str | None,
              max_tokens: int) -> tuple[int, str, float]:
-    from localbt.llm.fastdecode import greedy_decode
-
     llama.reset()
     start = time.perf_counter()
     out, text, _ = greedy_decode(llama, tokens, grammar, max_tokens, [], **PENALTIES)
@@ -86,15 +60,12 @@ def via_fast(llama: Any, tokens: list[int], grammar: str | None,
 
 
 def bench_model(name: str, threads: int, repeat: int, target: str) -> dict[str, Any]:
-    from localbt.grammar import GrammarSpec, build_gbnf, max_tokens
-    from localbt.kb.store import load_kb
-    from localbt.prompts import CHAT_INSTRUCTION, phase_step_prompt
-
-    llama, model_name, prompting = load_llama(name, threads)
+    decoder = load_decoder(name, threads=threads)
+    llama = decoder._llama  # the raw llama_cpp.Llama: both paths decode on the same one
     source = load_kb().get("wheel-assembly")
-    instruction = CHAT_INSTRUCTION if prompting == "chat" else None
+    instruction = CHAT_INSTRUCTION if decoder.prompt_style == "chat" else None
     text = phase_step_prompt(source, target, instruction=instruction)
-    tokens = prompt_tokens(llama, prompting, text)
+    tokens = prompt_tokens(decoder, text)
     spec = GrammarSpec(phases=(3, 4), steps=(2, 4))
     grammar = build_gbnf(spec)
     budget = max_tokens(spec)
@@ -117,7 +88,7 @@ def bench_model(name: str, threads: int, repeat: int, target: str) -> dict[str, 
         n_out = n_cc
     med = {k: statistics.median(v) for k, v in rates.items()}
     return {
-        "model": model_name, "prompt_tokens": len(tokens), "completion_tokens": n_out,
+        "model": decoder.model_id, "prompt_tokens": len(tokens), "completion_tokens": n_out,
         "free": med["free"], "grammar": med["grammar"], "fast": med["fast"],
         "fast_free": med["fast-free"], "ratio": med["fast"] / med["free"],
         "identical": identical,

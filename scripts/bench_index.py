@@ -14,9 +14,11 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from localbt.encoder import get_encoder
+from localbt.kb import index as kbindex
+from localbt.kb.embedding import BM25, VIEWS, tokenize
+from localbt.kb.retrieve import Retriever
 
 VERBS = ("Pick", "Place", "Insert", "Attach", "Tighten", "Align", "Lift", "Push", "Pull", "Rotate",
          "Move", "Press", "Screw", "Clamp", "Connect", "Slide", "Fill", "Pour", "Wipe", "Scan",
@@ -42,11 +44,6 @@ def main() -> int:
     args = ap.parse_args()
 
     import numpy as np
-
-    from localbt.embed import get_encoder
-    from localbt.kb import index as kbindex
-    from localbt.kb.embedding import BM25, VIEWS, tokenize
-    from localbt.kb.retrieve import Retriever
 
     rng = np.random.default_rng(args.seed)
     enc = get_encoder()

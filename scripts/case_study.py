@@ -19,19 +19,21 @@ from __future__ import annotations
 
 import argparse
 import platform
-import sys
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-
-from localbt.capabilities import default_profile  # noqa: E402
-from localbt.config import DEFAULT_EXPAND_DEPTH, DEFAULT_VERBS  # noqa: E402
-from localbt.construct import ConstructionResult, construct  # noqa: E402
-from localbt.fsutil import atomic_write_bytes, atomic_write_text  # noqa: E402
-from localbt.ground import ground_step  # noqa: E402
-from localbt.tree import TaskTree, three_layer  # noqa: E402
+from localbt.config import DEFAULT_EXPAND_DEPTH, DEFAULT_VERBS, REPO_DIR
+from localbt.construction.capabilities import default_profile
+from localbt.construction.construct import ConstructionResult, construct
+from localbt.construction.grounding import ground_step
+from localbt.files import atomic_write_bytes, atomic_write_text
+from localbt.formats.phasestep import render_tree
+from localbt.formats.render import ascii_tree, render_image
+from localbt.formats.treejson import dumps
+from localbt.generation.fragment import generate_fragment
+from localbt.kb.store import load_kb
+from localbt.llm.presets import load_decoder
+from localbt.tree import TaskTree, three_layer
 
 #: text-davinci-003's fragment for "Desktop assembly" (paper Table 3).
 GPT3_FRAGMENT = [
@@ -76,15 +78,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="run the paper's case study with a local model")
     ap.add_argument("--model", default=None, help="model preset or GGUF path (default: packaged)")
     ap.add_argument("--depth", type=int, default=DEFAULT_EXPAND_DEPTH, help="expansion depth limit")
-    ap.add_argument("--out", default=str(REPO / "docs" / "case-study.md"))
+    ap.add_argument("--out", default=str(REPO_DIR / "docs" / "case-study.md"))
     args = ap.parse_args(argv)
-
-    from localbt.export.render import ascii_tree, render_image
-    from localbt.export.treejson import dumps
-    from localbt.generate import generate_fragment
-    from localbt.kb.store import load_kb
-    from localbt.models import load_decoder
-    from localbt.phasestep import render_tree
 
     t_all = time.perf_counter()
     decoder = load_decoder(args.model)
@@ -154,8 +149,8 @@ def main(argv: list[str] | None = None) -> int:
         f"Timings: fragment {t_frag:.0f} s, recursive expansion {t_expand:.0f} s "
         f"({n_expand_calls} calls), the paper's fragment {t_paper:.0f} s ({len(paper_calls)} "
         f"calls), verb-restricted expansion {t_cpu:.0f} s, total "
-        f"{time.perf_counter() - t_all:.0f} s on {platform.machine()} (2 llama.cpp threads, "
-        "nothing else running).\n"
+        f"{time.perf_counter() - t_all:.0f} s on {platform.machine()} ({decoder.threads} llama.cpp "
+        "threads, nothing else running).\n"
     )
     md.append("## 1. Phase-Step prompt -> 3-layer fragment\n")
     md.append("Source task chosen: `wheel-assembly` (the paper's). The prompt and answer:\n")
@@ -165,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     md.append(_fence(render_tree(fragment.root)))
     md.append("## 2. Grounding scores\n")
     md.append(
-        f"Each step read into verb / object / extra specification (`localbt.ground`), then the "
+        f"Each step read into verb / object / extra specification (`localbt.construction.grounding`), then the "
         f"paper's angular similarity Sim = 1 - 2*arccos(cos)/pi between the verb and each verb of "
         f"L = {{{', '.join(DEFAULT_VERBS)}}} (encoding `{profile.encoding}`, threshold "
         f"{profile.threshold}, see docs/construction.md). A verb whose head word is in L scores "

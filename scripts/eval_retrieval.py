@@ -1,11 +1,12 @@
 """Retrieval on real data nobody here wrote: BTGenBot's summaries as queries, its trees as the KB.
 
 Every well-formed tree of ``bt_dataset.json`` is imported with ``localbt.kb.importer`` (which uses
-``localbt.export.btcpp.from_xml``); identical outputs are one KB entry (the data set repeats
+``localbt.formats.btcpp_read.from_xml``); identical outputs are one KB entry (the data set repeats
 trees under several summaries). Each entry's ``input`` summary is a query; a hit is the query's
-own tree. Prints recall@1 and recall@5 for each alternative and the shipped configuration.
+own tree. Prints recall@1 and recall@5 for each alternative and the shipped configuration
+(docs/retrieval.md quotes them). The data set is not shipped with the repository.
 
-    .venv/bin/python scripts/eval_retrieval.py [--data PATH] [--quick]
+    .venv/bin/python scripts/eval_retrieval.py --data PATH/bt_dataset.json [--quick]
 """
 
 from __future__ import annotations
@@ -16,16 +17,16 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-SHARED = Path(__file__).resolve().parents[2] / "shared"
-DEFAULT_DATA = SHARED / "data" / "btgenbot" / "bt_dataset.json"
+from localbt.encoder import get_encoder
+from localbt.errors import LocalBTError
+from localbt.kb.embedding import SHORT, Weights, full_root, humanize
+from localbt.kb.importer import import_xml
+from localbt.kb.retrieve import Retriever
+from localbt.kb.store import kb_from_entries
+from localbt.tree import walk
 
 
 def load(data: Path):  # type: ignore[no-untyped-def]
-    from localbt.errors import LocalBTError
-    from localbt.kb.importer import import_xml
-
     rows = json.loads(data.read_text(encoding="utf-8"))
     entries, by_xml, queries, gold, bad = [], {}, [], [], 0
     for i, row in enumerate(rows):
@@ -52,14 +53,9 @@ def recall(ranked, gold):  # type: ignore[no-untyped-def]
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data", type=Path, default=DEFAULT_DATA)
+    ap.add_argument("--data", type=Path, required=True, help="BTGenBot's bt_dataset.json")
     ap.add_argument("--quick", action="store_true", help="only the shipped configuration")
     args = ap.parse_args()
-
-    from localbt.embed import get_encoder
-    from localbt.kb.embedding import SHORT, Weights, full_root
-    from localbt.kb.retrieve import Retriever
-    from localbt.kb.store import kb_from_entries
 
     t0 = time.perf_counter()
     entries, queries, gold, bad, total = load(args.data)
@@ -110,10 +106,7 @@ def main() -> int:
 
 
 def _leaf_and_type(root):  # type: ignore[no-untyped-def]
-    """Humanized node type/ID names only (the issue's naive baseline)."""
-    from localbt.kb.embedding import humanize
-    from localbt.tree import walk
-
+    """Humanized node type/ID names only (the naive baseline)."""
     return [humanize(n.id or n.name if n.is_leaf else n.type) for _, n in walk(root)]
 
 

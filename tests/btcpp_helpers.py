@@ -13,7 +13,7 @@ def load_in_btcpp(xml: str, *, condition: str = "FAILURE", tick: bool = True) ->
     """Create the tree in BehaviorTree.CPP with stub nodes and tick it once: the status.
 
     ``tick=False`` only creates the tree ("LOADED"): trees with unbounded loops would never
-    return from one tick (``localbt.export.btcpp.tick`` bounds them).
+    return from one tick (``localbt.formats.ticking.tick`` bounds them).
     """
     import behaviortreepy as bt
 
@@ -43,16 +43,18 @@ def needs_portable(root) -> bool:  # type: ignore[no-untyped-def]
     control, see ``_portable_tag``), a port on a stub node (a non-built-in leaf or a custom
     decorator: stubs declare no ports), or a numeric built-in port that is not a number.
     """
-    from localbt.export import btcpp
+    from localbt.formats import btcpp_nodes, btcpp_write
     from localbt.tree import walk
 
     for _, node in walk(root):
-        if not node.is_leaf and btcpp._portable_tag(node) is not None:
+        if not node.is_leaf and btcpp_write._portable_tag(node) is not None:
             return True
-        stub = (node.is_leaf and node.id not in btcpp.BUILTIN_LEAVES) or btcpp._is_custom(node)
+        builtin_leaf = node.is_leaf and node.id in btcpp_nodes.BUILTIN_LEAVES
+        stub = (node.is_leaf and not builtin_leaf) or btcpp_nodes.is_custom(node)
         if stub and node.ports:
             return True
         for key, value in node.ports:
-            if key == "ID" or ((node.type, key) in btcpp._STAND_INS and not btcpp._is_int(value)):
+            read_at_creation = (node.type, key) in btcpp_write._STAND_INS
+            if key == "ID" or (read_at_creation and not btcpp_write._is_int(value)):
                 return True
     return False

@@ -24,15 +24,16 @@ BTGENBOT = SHARED / "data" / "btgenbot" / "bt_dataset.json"
 
 @pytest.fixture(scope="session")
 def btgenbot_path() -> Path:
-    """The real BTGenBot data set beside the checkout (CI lays a copy of shared/ there too)."""
+    """The real BTGenBot data set, which the repository does not ship: read from beside the
+    checkout, where CI puts it too."""
     if not BTGENBOT.is_file():
-        pytest.fail(f"{BTGENBOT} is missing: the tests read real data from ../shared/")
+        pytest.fail(f"{BTGENBOT} is missing: the BTGenBot tests read the real data set from there")
     return BTGENBOT
 
 
 @pytest.fixture(scope="session")
 def encoder():  # type: ignore[no-untyped-def]
-    from localbt.embed import get_encoder
+    from localbt.encoder import get_encoder
 
     return get_encoder()
 
@@ -40,20 +41,20 @@ def encoder():  # type: ignore[no-untyped-def]
 @pytest.fixture(scope="session")
 def gemma():  # type: ignore[no-untyped-def]
     """The packaged default model, loaded through llama.cpp once for the whole session."""
-    from localbt.models import load_decoder
+    from localbt.llm.presets import load_decoder
 
     return load_decoder("gemma-3-270m")
 
 
 @pytest.fixture(scope="session")
 def smollm():  # type: ignore[no-untyped-def]
-    from localbt.models import load_decoder
+    from localbt.llm.presets import load_decoder
 
     return load_decoder("smollm2-135m")
 
 
 @pytest.fixture(params=["gemma-3-270m", "smollm2-135m"], scope="session")
 def packaged_decoder(request):  # type: ignore[no-untyped-def]
-    from localbt.models import load_decoder
+    from localbt.llm.presets import load_decoder
 
     return load_decoder(request.param)

@@ -9,9 +9,9 @@ from typing import Any
 
 import pytest
 
-from localbt import batch
+from localbt.batch import runner as batch
 from localbt.errors import DecodeError, UsageError
-from localbt.jobs import Job, read_jobs
+from localbt.batch.jobs import Job, read_jobs
 from localbt.llm.base import CallRecord
 from localbt.tree import SourceRef, TaskTree, three_layer
 
@@ -139,3 +139,23 @@ def test_cli_exit_code_is_one_when_a_job_failed(tmp_path: Path, monkeypatch: pyt
     assert main(["run", str(jobs_file), "--out", str(tmp_path / "out")]) == 1
     jobs_file.write_text("Desktop assembly\n", encoding="utf-8")
     assert main(["run", str(jobs_file), "--out", str(tmp_path / "out2")]) == 0
+
+
+def test_cli_options_reach_every_job_and_a_job_overrides_them(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from localbt.cli import main
+    from localbt.generation.grammar import MAX_PHASES
+
+    gen = ScriptedGenerator()
+    models: list[str | None] = []
+    monkeypatch.setattr("localbt.pipeline.Pipeline", lambda **kw: models.append(kw["model"]) or gen)
+    jobs_file = tmp_path / "jobs.jsonl"
+    jobs_file.write_text('{"task": "Desktop assembly"}\n'
+                         '{"task": "Make tea", "phases": 2, "model": "other"}\n', encoding="utf-8")
+    args = ["run", str(jobs_file), "--out", str(tmp_path / "out"), "--source", "wheel-assembly",
+            "--phases", str(MAX_PHASES), "--expand", "none", "--model", "mine"]
+    assert main(args) == 0
+    batch_wide = {"source": "wheel-assembly", "phases": MAX_PHASES, "expand": "none"}
+    assert gen.seen == [("Desktop assembly", batch_wide), ("Make tea", {**batch_wide, "phases": 2})]
+    assert models == ["mine", "other"]

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
+from typing import Any
 
 import pytest
 from btcpp_helpers import load_in_btcpp, needs_portable
@@ -14,7 +15,10 @@ from hypothesis import given, settings
 from tree_strategies import XML_TEXT, task_trees
 
 from localbt.errors import ExportError, XMLImportError
-from localbt.export.btcpp import assign_ids, derive_id, from_xml, tick, to_xml
+from localbt.formats import TickResult, btcpp_read, ticking
+from localbt.formats.btcpp_nodes import assign_ids, derive_id
+from localbt.formats.btcpp_read import from_xml
+from localbt.formats.btcpp_write import to_xml
 from localbt.tree import (
     Category,
     Node,
@@ -39,6 +43,11 @@ DESK = TaskTree(
                              action("Pick the screw")]),
     ]),
 )
+
+
+def tick(tree: TaskTree, **options: Any) -> TickResult:
+    """A stub run in the real BehaviorTree.CPP, the engine these tests are about."""
+    return ticking.tick(tree, engine="btcpp", **options)
 
 
 def _models(xml: str) -> dict[str, str]:
@@ -212,9 +221,7 @@ def test_subtree_cycle_is_refused() -> None:
 
 
 def test_subtree_fan_out_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
-    import localbt.export.btcpp as btcpp
-
-    monkeypatch.setattr(btcpp, "MAX_NODES", 5000)
+    monkeypatch.setattr(btcpp_read, "MAX_NODES", 5000)
     body = "".join(f'<BehaviorTree ID="T{i}"><Sequence>' + f'<SubTree ID="T{i + 1}"/>' * 10
                    + "</Sequence></BehaviorTree>" for i in range(8))
     xml = f'<root main_tree_to_execute="T0">{body}<BehaviorTree ID="T8"><A/></BehaviorTree></root>'

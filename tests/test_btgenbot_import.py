@@ -15,8 +15,9 @@ import pytest
 from btcpp_helpers import load_in_btcpp, needs_portable
 
 from localbt.errors import XMLImportError
-from localbt.export.btcpp import from_xml, tick, to_xml
-from localbt.export.pytrees import tick as pytrees_tick
+from localbt.formats.btcpp_read import from_xml
+from localbt.formats.btcpp_write import to_xml
+from localbt.formats.ticking import tick
 from localbt.tree import TaskTree, walk
 
 
@@ -72,14 +73,14 @@ def test_every_imported_tree_exports_loads_and_ticks(imported: Imported) -> None
             assert not needs_portable(tree.root), f"entry {i}: faithful file loaded"
         except RuntimeError as exc:
             assert needs_portable(tree.root), f"entry {i}: faithful file refused: {exc}"
-        result = tick(tree)
+        result = tick(tree, engine="btcpp")
         assert result.status in ("SUCCESS", "FAILURE", "RUNNING")
         assert result.complete == (result.status != "RUNNING")
         statuses[result.status] += 1
         incomplete += not result.complete
         repaired += bool(tree.extra.get("import_notes"))
         nodes += sum(1 for _ in walk(tree.root))
-        other = pytrees_tick(tree)
+        other = tick(tree, engine="pytrees")
         same_trace += (other.status, other.trace) == (result.status, result.trace)
     seconds = time.perf_counter() - started
     print(

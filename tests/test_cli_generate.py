@@ -26,7 +26,7 @@ def fake(monkeypatch: pytest.MonkeyPatch) -> FakeDecoder:
         seen.append((name, threads))
         return decoder
 
-    monkeypatch.setattr("localbt.models.load_decoder", load_decoder)
+    monkeypatch.setattr("localbt.llm.presets.load_decoder", load_decoder)
     decoder.seen = seen  # type: ignore[attr-defined]
     return decoder
 

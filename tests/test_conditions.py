@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from localbt.conditions import (
+from localbt.construction.conditions import (
     add_conditions,
     condition_text,
     guard,

@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import pytest
 
-from localbt.construct import construct
-from localbt.export import btcpp, pytrees
+from localbt.construction.construct import construct
+from localbt.formats.btcpp_write import to_xml
+from localbt.formats.ticking import tick
 from localbt.kb.store import load_kb
 from localbt.llm.fake import FakeDecoder
 from localbt.tree import CONDITION, FALLBACK, SEQUENCE, TaskTree, leaves, three_layer, walk
@@ -42,18 +43,18 @@ def _expected_trace(tree: TaskTree) -> list[tuple[str, str]]:
 
 
 def _check_runs(tree: TaskTree) -> None:
-    xml = btcpp.to_xml(tree)
+    xml = to_xml(tree)
     assert "<Fallback" in xml and "BTCPP_format=\"4\"" in xml
-    bt = btcpp.tick(tree, condition_status="FAILURE")
+    bt = tick(tree, engine="btcpp", condition_status="FAILURE")
     assert bt.status == "SUCCESS" and bt.complete
-    py = pytrees.tick(tree, condition_status="FAILURE")
+    py = tick(tree, engine="pytrees", condition_status="FAILURE")
     assert py.status == "SUCCESS"
     expected = _expected_trace(tree)
     assert [s for _, s in bt.trace] == [s for _, s in expected]
     assert [s for _, s in py.trace] == [s for _, s in expected]
     assert len(bt.trace) == len(expected)
     # With conditions answering SUCCESS every Fallback is skipped: no guarded Action runs.
-    skip = btcpp.tick(tree, condition_status="SUCCESS")
+    skip = tick(tree, engine="btcpp", condition_status="SUCCESS")
     guarded = sum(1 for _, n in walk(tree.root) if n.type == FALLBACK)
     assert skip.status == "SUCCESS" and len(skip.trace) == len(expected) - guarded
 

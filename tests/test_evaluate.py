@@ -8,10 +8,13 @@ from pathlib import Path
 
 import pytest
 
-from localbt import evaluate
 from localbt.errors import FormatError, UsageError
+from localbt.evaluation import report, runner, tasks as evaltasks
+from localbt.evaluation.freetext import parse_free_text
+from localbt.evaluation.measures import phase_action_counts, structure_ratio
+from localbt.generation.selection import same_task
 from localbt.llm.fake import FakeDecoder
-from localbt.metrics import structure_ratio
+from localbt.pipeline import Pipeline
 
 TASKS = """# comment
 assembly\tDesk assembly
@@ -42,33 +45,34 @@ def _answer(prompt: str) -> str:
 
 
 def test_parse_tasks_and_errors(tmp_path: Path) -> None:
-    tasks = evaluate.parse_tasks(TASKS)
+    tasks = evaltasks.parse_tasks(TASKS)
     assert [(t.id, t.domain) for t in tasks] == [
         ("01-desk-assembly", "assembly"),
         ("02-make-coffee-with-coffee-machine-in-3-pha", "cooking"),
         ("03-wash-the-dishes", "cleaning"),
     ]
     with pytest.raises(FormatError, match="no tasks"):
-        evaluate.parse_tasks("# nothing\n")
+        evaltasks.parse_tasks("# nothing\n")
     with pytest.raises(FormatError, match=r"<tasks>:1: domain"):
-        evaluate.parse_tasks("Bad Domain\tDesk\n")
+        evaltasks.parse_tasks("Bad Domain\tDesk\n")
     with pytest.raises(FormatError, match="cannot read"):
-        evaluate.read_tasks(tmp_path / "missing.txt")
+        evaltasks.read_tasks(tmp_path / "missing.txt")
 
 
 def test_shipped_tasks_have_the_papers_mix() -> None:
-    tasks = evaluate.read_tasks()
-    counts = {d: sum(1 for t in tasks if t.domain == d) for d in evaluate.DOMAINS}
+    tasks = evaltasks.read_tasks()
+    counts = {d: sum(1 for t in tasks if t.domain == d) for d in evaltasks.DOMAINS}
     assert counts == {"assembly": 15, "packaging": 5, "cooking": 5, "cleaning": 5}
     assert len({t.task for t in tasks}) == 30
-    assert len(evaluate.spread(tasks, 6)) == 6
-    assert {t.domain for t in evaluate.spread(tasks, 6)} == set(evaluate.DOMAINS)
+    assert len(evaltasks.spread(tasks, 6)) == 6
+    assert {t.domain for t in evaltasks.spread(tasks, 6)} == set(evaltasks.DOMAINS)
 
 
 def test_parse_prompts() -> None:
-    assert evaluate.parse_prompts("ps-none, auto ,auto-k3") == ("ps-none", "auto", "auto-k3")
+    assert evaltasks.parse_prompts("ps-none, auto ,auto-k3") == ("ps-none", "auto", "auto-k3")
     with pytest.raises(UsageError, match="unknown prompt 'ps-chair'"):
-        evaluate.parse_prompts("ps-chair")
+        evaltasks.parse_prompts("ps-chair")
+    assert [evaltasks.best_of_for(p) for p in ("ps-wheel", "auto", "auto-k3")] == [1, 1, 3]
 
 
 @pytest.mark.parametrize(
@@ -84,26 +88,24 @@ def test_parse_prompts() -> None:
     ],
 )
 def test_free_text_parsing(text: str, shape: list[int]) -> None:
-    from localbt.metrics import phase_action_counts
-
-    root = evaluate.parse_free_text(text, "Desk assembly")
+    root = parse_free_text(text, "Desk assembly")
     assert root is not None
     assert phase_action_counts(root) == shape
 
 
 def test_free_text_with_nothing_is_none() -> None:
-    assert evaluate.parse_free_text("\n  \n", "t") is None
+    assert parse_free_text("\n  \n", "t") is None
 
 
 @pytest.mark.encoder
 def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None:  # type: ignore[no-untyped-def]
-    tasks = evaluate.parse_tasks(TASKS)
+    tasks = evaltasks.parse_tasks(TASKS)
     decoder = FakeDecoder(_answer, model_id="fake-model")
-    ctx = evaluate.Context(encoder=encoder, tick=True)
-    report = evaluate.run_eval(tasks, ("ps-none", "ps-wheel", "ps-desktop", "auto"), [decoder],
-                               ctx=ctx, determinism_sample=2)
-    assert len(report.results) == 12
-    rows = {r["prompt"]: r for r in report.summary}
+    ctx = runner.Context(encoder=encoder, tick=True)
+    done = runner.run_eval(tasks, ("ps-none", "ps-wheel", "ps-desktop", "auto"), [decoder],
+                           ctx=ctx, determinism_sample=2)
+    assert len(done.results) == 12
+    rows = {r["prompt"]: r for r in done.summary}
     assert rows["ps-none"]["R"] == 0.0  # a plain list is a 2-layer tree
     assert rows["ps-none"]["N_total"] == 3
     assert rows["ps-wheel"]["R"] == 1.0 and rows["ps-wheel"]["parse_rate"] == 1.0
@@ -112,14 +114,14 @@ def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None
     assert rows["ps-desktop"]["phase_compliance"] == 1.0
     assert rows["ps-wheel"]["source_copy_rate"] == 0.0
     assert rows["auto"]["tick_rate"] == 1.0
-    assert report.determinism["fake-model"] == {
+    assert done.determinism["fake-model"] == {
         "checked": 2, "identical": 2, "jobs": ["ps-none/01-desk-assembly",
                                                "ps-wheel/01-desk-assembly"]}
-    auto = [r for r in report.results if r.prompt == "auto"]
+    auto = [r for r in done.results if r.prompt == "auto"]
     assert all(r.tree is not None and r.tree.source is not None for r in auto)
     assert all(structure_ratio(r.tree.root) == 1.0 for r in auto if r.tree)
 
-    written = evaluate.write_outputs(report, tmp_path / "out")
+    written = report.write_outputs(done, tmp_path / "out")
     md = written["markdown"].read_text(encoding="utf-8")
     assert "| PS-none prompt | 0.12 | 5.67 | 0.22 | 6.90 | 0.00 | 3.00 |" in md
     assert "### Table 5" in md and "| PS-desktop prompt | 5.33 | 8.87 | 5.73 | 10.00 |" in md
@@ -132,21 +134,21 @@ def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None
     assert len(calls) == 12 and {c["eval_prompt"] for c in calls} == set(rows)
     assert (tmp_path / "out" / "trees" / "fake-model" / "auto" / "01-desk-assembly.json").is_file()
     # Same report, same bytes (chart included).
-    again = evaluate.write_outputs(report, tmp_path / "again")
+    again = report.write_outputs(done, tmp_path / "again")
     assert again["chart"].read_bytes() == png
     assert again["markdown"].read_text(encoding="utf-8") == md
 
 
 @pytest.mark.encoder
 def test_failed_parse_and_best_of(tmp_path: Path, encoder) -> None:  # type: ignore[no-untyped-def]
-    tasks = evaluate.parse_tasks("assembly\tDesk assembly\n")
+    tasks = evaltasks.parse_tasks("assembly\tDesk assembly\n")
     bad = FakeDecoder(["   \n"], model_id="mute")
-    ctx = evaluate.Context(encoder=encoder)
-    res = evaluate.evaluate_one(bad, tasks[0], "ps-none", ctx)
+    ctx = runner.Context(encoder=encoder)
+    res = runner.evaluate_one(bad, tasks[0], "ps-none", ctx)
     assert not res.parse_ok and res.measures["tick_ok"] is False and res.error
     # Best of 2: one candidate copies its source word for word, the other does not.
     copying = FakeDecoder(lambda p: _copy_or_not(p), model_id="picky")
-    res = evaluate.evaluate_one(copying, tasks[0], "auto-k2", ctx)
+    res = runner.evaluate_one(copying, tasks[0], "auto-k2", ctx)
     assert res.parse_ok and len(res.calls) == 2
     assert res.measures["source_copy_rate"] == 0.0
 
@@ -162,29 +164,55 @@ def _copy_or_not(prompt: str) -> str:
 
 
 def test_same_task_ignores_case_articles_and_options() -> None:
-    assert evaluate.same_task("Smartphone assembly", "smartphone assembly")
-    assert evaluate.same_task("Bookshelf assembly in 3 phases", "Bookshelf assembly")
-    assert not evaluate.same_task("Desk assembly", "Desktop assembly")
+    assert same_task("Smartphone assembly", "smartphone assembly")
+    assert same_task("Bookshelf assembly in 3 phases", "Bookshelf assembly")
+    assert not same_task("Desk assembly", "Desktop assembly")
 
 
 @pytest.mark.encoder
 def test_holdout_never_retrieves_the_target_itself(encoder) -> None:  # type: ignore[no-untyped-def]
-    item = evaluate.parse_tasks("assembly\tDesktop assembly\n")[0]
-    plain = evaluate.Context(encoder=encoder, tick=False)
-    held = evaluate.Context(encoder=encoder, tick=False, holdout=True)
-    assert evaluate._sources_for("auto", item.task, plain)[0][0].id == "desktop-assembly"
-    picked = evaluate._sources_for("auto-k3", item.task, held)
-    assert len(picked) == 3 and all(t.id != "desktop-assembly" for t, _ in picked)
-    assert evaluate._sources_for("auto", item.task, held)[0][0].id != "desktop-assembly"
+    task = "Desktop assembly"
+
+    def sources(best_of: int, holdout: bool) -> list[str]:
+        pipe = Pipeline(decoder=FakeDecoder(_answer), best_of=best_of, holdout=holdout)
+        found = pipe.fragment(task)
+        return [c["source"] for c in found.candidates] or [found.source.id]
+
+    assert sources(1, False) == ["desktop-assembly"]
+    assert sources(3, False) == ["desktop-assembly"]  # the task's own tree is the one candidate
+    held = sources(3, True)
+    assert len(held) == 3 and "desktop-assembly" not in held
+    assert sources(1, True) != ["desktop-assembly"]
+
+
+@pytest.mark.encoder
+def test_eval_runs_what_the_pipeline_runs(encoder) -> None:  # type: ignore[no-untyped-def]
+    """Same fragment, same source and same calls as ``Pipeline.fragment``; a failed decode of
+    one candidate fails the job, as it fails ``localbt generate``."""
+    item = evaltasks.parse_tasks("household\tRepot the cactus\n")[0]
+    ctx = runner.Context(encoder=encoder, tick=False)
+    res = runner.evaluate_one(FakeDecoder(_answer, model_id="m"), item, "auto-k3", ctx)
+    direct = Pipeline(decoder=FakeDecoder(_answer), best_of=3).fragment(item.task)
+    assert res.parse_ok and res.tree == direct.fragment
+    assert [c["prompt"] for c in res.calls] == [c.prompt for c in direct.calls]
+    fixed = runner.evaluate_one(FakeDecoder(_answer, model_id="m"), item, "ps-wheel", ctx)
+    assert fixed.tree is not None and fixed.tree.source is not None
+    assert fixed.tree.source.id == "wheel-assembly"
+
+    answers = iter([_answer, lambda p: "not a Phase-Step answer\n", _answer])
+    flaky = FakeDecoder(lambda p: next(answers)(p), model_id="flaky")
+    failed = runner.evaluate_one(flaky, item, "auto-k3", ctx)
+    assert not failed.parse_ok and failed.tree is None and "Phase-Step" in (failed.error or "")
+    assert len(failed.calls) == 2  # no further candidate after the failed one
 
 
 @pytest.mark.encoder
 def test_cli_eval_writes_outputs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import localbt.models
+    import localbt.llm.presets
     from localbt.cli import main
 
     fake = FakeDecoder(_answer, model_id="fake-cli")
-    monkeypatch.setattr(localbt.models, "load_decoder", lambda name=None, threads=None: fake)
+    monkeypatch.setattr(localbt.llm.presets, "load_decoder", lambda name=None, threads=None: fake)
     tasks = tmp_path / "tasks.txt"
     tasks.write_text(TASKS, encoding="utf-8")
     out = tmp_path / "out"

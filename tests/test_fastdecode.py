@@ -12,9 +12,9 @@ from typing import Any
 
 import pytest
 
-from localbt.grammar import GrammarSpec, build_gbnf
+from localbt.generation.grammar import GrammarSpec, build_gbnf
 from localbt.kb.store import load_kb
-from localbt.prompts import expansion_target, phase_step_prompt
+from localbt.generation.prompts import expansion_target, phase_step_prompt
 
 pytestmark = pytest.mark.model
 
@@ -126,7 +126,7 @@ class _Refuse:
     """A guard that refuses the finished step lines listed in ``steps`` (and records them)."""
 
     def __init__(self, steps: set[str] = frozenset(), retries: int = 3) -> None:  # type: ignore[assignment]
-        from localbt.stepguard import StepGuard
+        from localbt.generation.stepguard import StepGuard
 
         self.steps, self.retries, self._cp = set(steps), retries, StepGuard()
         self.seen: list[str] = []
@@ -163,7 +163,7 @@ def test_a_guard_that_refuses_nothing_changes_nothing(packaged_decoder, kb) -> N
 
 
 def test_a_refused_step_is_decoded_again_from_its_start(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
-    from localbt.generate import read_answer
+    from localbt.generation.fragment import read_answer
 
     llama = packaged_decoder._llama
     grammar = build_gbnf(GrammarSpec.exact(2, (2, 3), max_step_words=6))

@@ -7,11 +7,11 @@ import json
 import pytest
 
 from localbt.errors import DecodeError
-from localbt.generate import GenerationSettings, decode_phases, generate_fragment, read_answer, spec_for
-from localbt.grammar import GrammarSpec, build_gbnf, max_tokens
+from localbt.generation.fragment import GenerationSettings, decode_phases, generate_fragment, read_answer, spec_for
+from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
 from localbt.llm import FakeDecoder
 from localbt.llm.base import grammar_sha256
-from localbt.prompts import CHAT_INSTRUCTION
+from localbt.generation.prompts import CHAT_INSTRUCTION
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
 from paper_trees import WHEEL
@@ -80,7 +80,7 @@ def test_truncated_answer_keeps_complete_prefix_and_says_so() -> None:
 
 
 def test_budget_cut_is_reported() -> None:
-    from localbt.generate import decode_answer
+    from localbt.generation.fragment import decode_answer
 
     spec = GrammarSpec(phases=(1, 1), steps=(1, 1), max_step_words=1)
     long = "Phase 1.\n" + "".join(f"Step {i}. Pick;\n" for i in range(1, 40))

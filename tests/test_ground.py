@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from localbt.calibration import best_threshold, calibrate, folds, score
-from localbt.capabilities import (
+from localbt.evaluation.calibration import best_threshold, calibrate, folds, score
+from localbt.construction.capabilities import (
     DEFAULT_ENCODING,
     DEFAULT_THRESHOLD,
     RobotProfile,
@@ -18,7 +18,7 @@ from localbt.capabilities import (
 )
 from localbt.config import DEFAULT_VERBS
 from localbt.errors import FormatError, UsageError
-from localbt.ground import angular_similarity, ground_step, labeled_verbs, lemma
+from localbt.construction.grounding import angular_similarity, ground_step, labeled_verbs, lemma
 
 DATA = Path(__file__).parent / "data" / "ground_steps.tsv"
 HELDOUT = Path(__file__).parent / "data" / "ground_steps_heldout.tsv"
@@ -154,7 +154,7 @@ def test_labeled_verbs_file() -> None:
 
 @pytest.mark.encoder
 def test_primitive_test_with_the_encoder(encoder) -> None:  # type: ignore[no-untyped-def]
-    from localbt.ground import best_match, is_primitive, prime
+    from localbt.construction.grounding import best_match, is_primitive, prime
 
     profile = default_profile()
     prime(["grab", "install", "wash", "program", "pour"], profile)

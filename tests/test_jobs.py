@@ -6,8 +6,17 @@ from pathlib import Path
 
 import pytest
 
+from localbt.batch.jobs import (
+    JOB_OPTIONS,
+    check_job_id,
+    check_options,
+    default_job_id,
+    read_jobs,
+    slug,
+)
+from localbt.commands.options import JOB_OPTION_NAMES
 from localbt.errors import FormatError, UsageError
-from localbt.jobs import check_job_id, default_job_id, read_jobs, slug
+from localbt.generation.grammar import MAX_PHASES
 
 
 def write(tmp_path: Path, name: str, text: str | bytes) -> Path:
@@ -92,3 +101,11 @@ def test_unreadable_files_are_whole_batch_errors(tmp_path: Path) -> None:
         read_jobs(write(tmp_path, "jobs.csv", "a,b\n"))
     with pytest.raises(FormatError, match="invalid YAML"):
         read_jobs(write(tmp_path, "jobs.yaml", "jobs: [\n"))
+
+
+def test_a_jobs_file_takes_the_options_of_the_command_line() -> None:
+    """`generate`/`run` options and a job's own keys are one set, with one phase range."""
+    assert set(JOB_OPTION_NAMES) | {"model"} == JOB_OPTIONS
+    assert check_options({"phases": MAX_PHASES}) == {"phases": MAX_PHASES}
+    with pytest.raises(ValueError, match=f"from 1 to {MAX_PHASES}"):
+        check_options({"phases": MAX_PHASES + 1})

@@ -12,8 +12,8 @@ import re
 
 import pytest
 
-from localbt.generate import GenerationSettings, decode_answer, generate_fragment, read_answer, spec_for
-from localbt.grammar import GrammarSpec, build_gbnf
+from localbt.generation.fragment import GenerationSettings, decode_answer, generate_fragment, read_answer, spec_for
+from localbt.generation.grammar import GrammarSpec, build_gbnf
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
 from paper_trees import WHEEL

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from localbt.mating import classify, count_mating, is_mating
+from localbt.evaluation.mating import classify, count_mating, is_mating
 
 LABELS = Path(__file__).parent / "data" / "mating_labels.tsv"
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from localbt import metrics
+from localbt.evaluation import checks, measures as metrics
 from localbt.tree import TaskTree, action, condition, fallback, sequence, three_layer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -115,7 +115,7 @@ def test_phase_compliance() -> None:
 def test_primitive_rate_with_a_judge() -> None:
     root = three_layer("t", [["Pick the cup", "Install the CPU"], ["Move the arm", "Weld"]])
     judge = lambda s: s.split()[0].lower() in {"pick", "move"}  # noqa: E731
-    assert metrics.primitive_rate(root, judge=judge) == 0.5
+    assert checks.primitive_rate(root, judge=judge) == 0.5
 
 
 def test_mean_skips_none() -> None:
@@ -135,11 +135,22 @@ def test_target_affinity_with_the_real_encoder(encoder) -> None:  # type: ignore
 
 
 def test_btcpp_tick_ok_on_a_constructed_tree() -> None:
-    pytest.importorskip("localbt.export.btcpp")
     tree = TaskTree(
         task="t",
         root=sequence("t", [sequence("Phase 1", [
             fallback("Move arm", [condition("if reaches location"), action("Move arm")]),
             action("Pick the cup")])]),
     )
-    assert metrics.btcpp_tick_ok(tree) is True
+    assert checks.btcpp_tick_ok(tree) is True
+
+
+def test_measures_import_neither_construction_nor_formats() -> None:
+    """The best-of-k selector imports the measures: they must stay free of the heavier parts."""
+    import subprocess
+    import sys
+
+    code = ("import sys, localbt.evaluation.measures; "
+            "print(sorted(m for m in sys.modules if m.startswith(('localbt.construction', "
+            "'localbt.formats'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

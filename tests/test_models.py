@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from localbt import config, models
+from localbt import config
+from localbt.llm import presets as models
 from localbt.errors import ModelError
 
 REPO = Path(__file__).resolve().parents[1]
@@ -63,7 +64,6 @@ def test_not_a_gguf_is_refused(tmp_models: Path) -> None:
 
 
 def test_truncated_gguf_is_refused_by_llama(tmp_models: Path) -> None:
-    pytest.importorskip("llama_cpp")
     bad = tmp_models / "cut.gguf"
     bad.write_bytes(b"GGUF" + b"\x03\x00\x00\x00" + b"\x00" * 8)
     with pytest.raises(ModelError, match="cut.gguf"):

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from localbt.errors import ParseError, ValidationError
-from localbt.phasestep import check_step_text, parse, render, render_tree
+from localbt.formats.phasestep import check_step_text, parse, render, render_tree
 from localbt.tree import action, condition, fallback, sequence, three_layer
 
 PAPER = [

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from localbt.prompts import (
+from localbt.generation.prompts import (
     CHAT_INSTRUCTION,
     expansion_target,
     phase_step_prompt,

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import py_trees
 import pytest
 from hypothesis import given, settings
 from tree_strategies import task_trees
 
-from localbt.export import btcpp
-from localbt.export.pytrees import ascii, tick, to_pytrees
+from localbt.formats import TickResult, ticking
+from localbt.formats.pytrees import ascii, to_pytrees
 from localbt.tree import Node, TaskTree, action, condition, fallback, sequence
 
 DESK = TaskTree("Desk", sequence("Desk", [
@@ -16,6 +18,11 @@ DESK = TaskTree("Desk", sequence("Desk", [
                          fallback("Reach", [condition("if reached"), action("Move the arm")])]),
     sequence("Phase 2", [action("Pick the screw")]),
 ]))
+
+
+def tick(tree: TaskTree, **options: Any) -> TickResult:
+    """A stub run in py_trees, the engine these tests are about."""
+    return ticking.tick(tree, engine="pytrees", **options)
 
 
 def test_build_maps_types_and_sets_memory_explicitly() -> None:
@@ -70,7 +77,7 @@ def test_running_trees_stop_at_the_budget() -> None:
 def test_same_trace_as_behaviortree_cpp_on_generated_trees(tree: TaskTree) -> None:
     for status in ("SUCCESS", "FAILURE"):
         ours = tick(tree, condition_status=status)
-        real = btcpp.tick(tree, condition_status=status)
+        real = ticking.tick(tree, engine="btcpp", condition_status=status)
         assert (ours.status, ours.trace) == (real.status, real.trace)
 
 

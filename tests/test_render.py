@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from localbt.errors import ExportError
-from localbt.export.render import ascii_tree, render_image, to_dot
+from localbt.formats.render import ascii_tree, render_image, to_dot
 from localbt.tree import Node, TaskTree, action, condition, fallback, sequence
 
 TREE = TaskTree("Desk", sequence("Desk", [

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from localbt.generate import GenerationSettings, step_guard
-from localbt.stepguard import StepGuard
+from localbt.generation.fragment import GenerationSettings, step_guard
+from localbt.generation.stepguard import StepGuard
 from tests.paper_trees import WHEEL
 
 
@@ -52,7 +52,7 @@ def test_settings_decide_the_guard() -> None:
 
 
 def test_the_off_target_judge_uses_the_encoder(encoder) -> None:  # type: ignore[no-untyped-def]
-    from localbt.stepguard import affinity_judge
+    from localbt.generation.stepguard import affinity_judge
 
     calls: list[int] = []
 

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from tree_strategies import task_trees
 
 from localbt.errors import FormatError, ParseError
-from localbt.export.treejson import dumps, loads, read_tree, write_tree
+from localbt.formats.treejson import dumps, loads, read_tree, write_tree
 from localbt.tree import Category, Node, SourceRef, TaskTree, action, condition, fallback, sequence
 
 DESIGN_EXAMPLE = """{"format": "localbt.tree/1", "task": "Desktop assembly",

@@ -4,11 +4,18 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import fields, replace
 from pathlib import Path
 
 import click
 
 from localbt.errors import UsageError
+from localbt.evaluation.report import markdown, write_outputs
+from localbt.evaluation.results import TreeResult
+from localbt.evaluation.runner import Context, run_eval
+from localbt.evaluation.tasks import parse_prompts, read_tasks, spread
+from localbt.generation.fragment import GenerationSettings
+from localbt.llm import presets
 
 
 def _parse_setting(raw: str) -> tuple[str, object]:
@@ -39,9 +46,7 @@ def _parse_setting(raw: str) -> tuple[str, object]:
 def _settings(pairs: tuple[str, ...]) -> object | None:
     if not pairs:
         return None
-    from dataclasses import fields, replace
 
-    from localbt.generate import GenerationSettings
 
     base = GenerationSettings()
     known = {f.name for f in fields(base)}
@@ -89,24 +94,22 @@ def eval_cmd(
     quiet: bool,
 ) -> None:
     """Reproduce the paper's ablation (Tables 4 and 5) and measure quality beyond it."""
-    from localbt import evaluate
-    from localbt.models import load_decoder
 
-    tasks = evaluate.read_tasks(tasks_file)
+    tasks = read_tasks(tasks_file)
     if limit is not None:
         tasks = tasks[:limit]
     if sample is not None:
-        tasks = evaluate.spread(tasks, sample)
-    prompt_names = evaluate.parse_prompts(prompts)
+        tasks = spread(tasks, sample)
+    prompt_names = parse_prompts(prompts)
     names = [m.strip() for m in models.split(",") if m.strip()] if models else [None]
-    ctx = evaluate.Context(settings=_settings(settings), holdout=holdout)
-    decoders = [load_decoder(name, threads=threads) for name in names]
+    ctx = Context(settings=_settings(settings), holdout=holdout)
+    decoders = [presets.load_decoder(name, threads=threads) for name in names]
 
     out_dir.mkdir(parents=True, exist_ok=True)
     log = out_dir / "progress.jsonl"
     log.write_text("", encoding="utf-8")
 
-    def progress(r: evaluate.TreeResult) -> None:
+    def progress(r: TreeResult) -> None:
         # One line per finished tree, so a long run that is stopped still leaves its figures.
         with log.open("a", encoding="utf-8") as fh:
             fh.write(json.dumps(r.to_json(), sort_keys=True) + "\n")
@@ -122,8 +125,8 @@ def eval_cmd(
         )
         sys.stderr.flush()
 
-    report = evaluate.run_eval(tasks, prompt_names, decoders, ctx=ctx,
-                               determinism_sample=determinism, progress=progress)
-    written = evaluate.write_outputs(report, out_dir)
-    click.echo(evaluate.markdown(report))
+    report = run_eval(tasks, prompt_names, decoders, ctx=ctx,
+                      determinism_sample=determinism, progress=progress)
+    written = write_outputs(report, out_dir)
+    click.echo(markdown(report))
     click.echo(f"wrote {', '.join(str(p) for p in written.values())}")

@@ -11,36 +11,17 @@ from pathlib import Path
 
 import click
 
+from localbt.errors import UsageError
+from localbt.files import atomic_write_bytes, atomic_write_text, read_text_file
+from localbt.formats.dispatch import render
+from localbt.formats.ticking import ENGINES
+from localbt.formats.ticking import tick as run_tick
+from localbt.formats.treejson import TREE_FILE, looks_like_xml, read_tree
+from localbt.tree import depth, walk
+
 FORMATS = ("json", "xml", "txt", "ascii", "dot", "svg", "png")
 _BY_SUFFIX = {".json": "json", ".xml": "xml", ".txt": "txt", ".dot": "dot", ".gv": "dot",
               ".svg": "svg", ".png": "png"}
-
-
-def _render(tree_path: Path, fmt: str, portable: bool) -> str | bytes:
-    from localbt.export.treejson import dumps, read_tree
-
-    tree = read_tree(tree_path)
-    if fmt == "json":
-        return dumps(tree)
-    if fmt == "xml":
-        from localbt.export.btcpp import to_xml
-
-        return to_xml(tree, portable=portable)
-    if fmt == "txt":
-        from localbt.phasestep import render_tree
-
-        return render_tree(tree.root)
-    if fmt == "ascii":
-        from localbt.export.render import ascii_tree
-
-        return ascii_tree(tree)
-    if fmt == "dot":
-        from localbt.export.render import to_dot
-
-        return to_dot(tree)
-    from localbt.export.render import render_image
-
-    return render_image(tree, fmt)
 
 
 @click.command("export")
@@ -53,16 +34,13 @@ def _render(tree_path: Path, fmt: str, portable: bool) -> str | bytes:
               help="xml: map custom nodes to built-ins so a stock BehaviorTree.CPP loads the file.")
 def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool) -> None:
     """Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg or png."""
-    from localbt.errors import UsageError
-    from localbt.fsutil import atomic_write_bytes, atomic_write_text
-
     if fmt is None:
         fmt = _BY_SUFFIX.get(output.suffix.lower()) if output is not None else None
         if fmt is None:
             raise UsageError("say which format with --to (json, xml, txt, ascii, dot, svg, png)")
     if portable and fmt != "xml":
         raise UsageError("--portable only applies to --to xml")
-    result = _render(tree_path, fmt, portable)
+    result = render(read_tree(tree_path), fmt, portable=portable)
     if output is not None:
         if isinstance(result, bytes):
             atomic_write_bytes(output, result)
@@ -79,7 +57,7 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
 
 @click.command("tick")
 @click.argument("tree_path", metavar="TREE", type=click.Path(path_type=Path, dir_okay=False))
-@click.option("--engine", type=click.Choice(["pytrees", "btcpp"]), default="pytrees",
+@click.option("--engine", type=click.Choice(ENGINES), default="pytrees",
               show_default=True, help="py_trees, or the real BehaviorTree.CPP (behaviortreepy).")
 @click.option("--conditions", "condition_status", type=click.Choice(["failure", "success"]),
               default="failure", show_default=True, help="What every stub Condition returns.")
@@ -87,14 +65,9 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
               help="Stop ticking the root after this many ticks.")
 def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int) -> None:
     """Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order."""
-    from localbt.export.treejson import read_tree
-
     tree = read_tree(tree_path)
-    if engine == "btcpp":
-        from localbt.export.btcpp import tick as run
-    else:
-        from localbt.export.pytrees import tick as run
-    result = run(tree, condition_status=condition_status.upper(), max_ticks=max_ticks)
+    result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
+                      max_ticks=max_ticks)
     for line in result.lines():
         click.echo(line)
 
@@ -103,11 +76,8 @@ def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int) ->
 @click.argument("file_path", metavar="FILE", type=click.Path(path_type=Path, dir_okay=False))
 def validate(file_path: Path) -> None:
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
-    from localbt.export.treejson import looks_like_xml, read_text, read_tree
-    from localbt.tree import depth, walk
-
     tree = read_tree(file_path)
-    is_xml = looks_like_xml(file_path, read_text(file_path))
+    is_xml = looks_like_xml(file_path, read_text_file(file_path, TREE_FILE))
     kind = "BehaviorTree.CPP XML" if is_xml else "localbt.tree/1"
     nodes = sum(1 for _ in walk(tree.root))
     notes = tree.extra.get("import_notes") or []

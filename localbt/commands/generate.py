@@ -3,46 +3,21 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import click
 
+from localbt.batch.runner import write_job_files
+from localbt.commands.options import best_of_option, generation_options, kb_option, threads_option
+from localbt.config import force_offline
+from localbt.formats.dispatch import render_text
+from localbt.pipeline import DEFAULT_BEST_OF, Pipeline
+from localbt.taskspec import parse_task
+
 FORMATS = ("ascii", "json", "xml", "txt")
 
-
-def _ascii(tree) -> str:  # type: ignore[no-untyped-def]
-    """An indented outline; py_trees' renderer when the formats area provides it."""
-    try:
-        from localbt.export.pytrees import ascii as pt_ascii
-    except ImportError:
-        pt_ascii = None
-    if pt_ascii is not None:
-        return str(pt_ascii(tree)).rstrip("\n") + "\n"
-    from localbt.tree import walk
-
-    lines = []
-    for path, node in walk(tree.root):
-        level = path.count("/")
-        mark = {"Sequence": "[-]", "Fallback": "[?]", "Action": "-->", "Condition": "-?-"}.get(
-            node.type, f"[{node.type}]"
-        )
-        lines.append(f"{'    ' * level}{mark} {node.name}")
-    return "\n".join(lines) + "\n"
-
-
-def render(tree, fmt: str) -> str:  # type: ignore[no-untyped-def]
-    if fmt == "json":
-        from localbt.export.treejson import dumps
-
-        return dumps(tree)
-    if fmt == "xml":
-        from localbt.export.btcpp import to_xml
-
-        return to_xml(tree)
-    if fmt == "txt":
-        from localbt.phasestep import render_tree
-
-        return render_tree(tree.root)
-    return _ascii(tree)
+#: ``--format ascii`` prints py_trees' drawing (``export --to ascii`` prints localbt's own).
+_DISPATCH_NAME = {"ascii": "pytrees"}
 
 
 def _show_call(i: int, call) -> None:  # type: ignore[no-untyped-def]
@@ -60,36 +35,18 @@ def _show_call(i: int, call) -> None:  # type: ignore[no-untyped-def]
 
 @click.command("generate")
 @click.argument("task")
-@click.option("--source", "source_id", metavar="KB_ID", default=None,
-              help="Source tree of the prompt, by knowledge-base id (default: retrieval picks it).")
-@click.option("--model", default=None, metavar="NAME|PATH",
-              help="Preset name, a .gguf path, or a file in models/ (default: gemma-3-270m).")
-@click.option("--phases", type=click.IntRange(1, 12), default=None,
-              help="Exactly this many phases (same as '... in N phases').")
-@click.option("--expand", type=click.Choice(["recursive", "verbs", "none"]), default=None,
-              help="How non-primitive steps are expanded (default: recursive).")
-@click.option("--verbs", default=None, metavar="LIST",
-              help="Robot capability verbs, comma-separated (default: pick,drop,push,pull,rotate,move,place).")
-@click.option("--profile", default=None, type=click.Path(dir_okay=False), metavar="FILE",
-              help="Robot capability profile (YAML or JSON: name, verbs, threshold).")
-@click.option("--best-of", "best_of", type=click.IntRange(1, 10), default=None,
-              help="Try this many retrieved sources and keep the best answer (default: 3).")
+@generation_options
+@best_of_option
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="ascii", show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also write tree.json, tree.xml, tree.txt and calls.jsonl into this folder.")
 @click.option("--verbose", is_flag=True, help="Show every LLM call (prompt, output, tokens).")
-@click.option("--threads", type=click.IntRange(1, 256), default=None,
-              help="Decoder threads (default: $LOCALBT_THREADS or 2).")
-@click.option("--kb", "kb_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Knowledge-base folder (default: the shipped kb/).")
+@threads_option
+@kb_option
 def generate(
     task: str,
-    source_id: str | None,
     model: str | None,
-    phases: int | None,
-    expand: str | None,
-    verbs: str | None,
-    profile: str | None,
+    job_options: dict[str, Any],
     best_of: int | None,
     fmt: str,
     out_dir: Path | None,
@@ -98,19 +55,13 @@ def generate(
     kb_dir: Path | None,
 ) -> None:
     """Generate the behavior tree of TASK, e.g. "Make coffee with coffee machine in 5 phases"."""
-    from localbt.config import force_offline
-    from localbt.taskspec import parse_task
-
     force_offline()
     parse_task(task)  # refuse a bad task before loading a model
-    from localbt.pipeline import DEFAULT_BEST_OF, Pipeline
-
     pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads,
                         best_of=best_of or DEFAULT_BEST_OF)
     first = len(pipeline.decoder.calls)
     try:
-        result = pipeline.generate(task, source=source_id, phases=phases, expand=expand,
-                                   verbs=verbs, profile=profile)
+        result = pipeline.generate(task, **job_options)
     finally:
         if verbose:
             for i, call in enumerate(pipeline.decoder.calls[first:], 1):
@@ -120,12 +71,7 @@ def generate(
         click.echo("localbt: note: the answer was cut by the token budget; kept the complete "
                    "prefix", err=True)
     if out_dir is not None:
-        from localbt.batch import write_job_files
-
         write_job_files(out_dir, result)
-    if fmt == "txt":
-        from localbt.phasestep import render_tree
-
-        click.echo(render_tree(result.fragment.root), nl=False)
-    else:
-        click.echo(render(tree, fmt), nl=False)
+    # Phase-Step text is the 3-layer fragment the model wrote, before construction grew it.
+    shown = result.fragment if fmt == "txt" else tree
+    click.echo(render_text(shown, _DISPATCH_NAME.get(fmt, fmt)), nl=False)

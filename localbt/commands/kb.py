@@ -6,17 +6,22 @@ Every subcommand takes ``--kb DIR`` (default: the shipped ``kb/``, or ``$LOCALBT
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import click
 
-_KB_OPTION = click.option(
-    "--kb",
-    "kb_dir",
-    type=click.Path(path_type=Path, file_okay=False),
-    default=None,
-    help="Knowledge-base folder (default: the shipped kb/).",
-)
+from localbt.commands.options import kb_option
+from localbt.config import default_kb_dir
+from localbt.errors import KBError, UsageError
+from localbt.formats.phasestep import render_tree
+from localbt.formats.treejson import read_tree
+from localbt.kb import index as kbindex
+from localbt.kb.importer import import_paths, slugify
+from localbt.kb.retrieve import Retriever, get_retriever
+from localbt.kb.store import dumps_entry, load_kb, save_entry
+from localbt.tree import actions
+
 _FORMAT = click.option(
     "--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True
 )
@@ -32,13 +37,10 @@ def kb() -> None:
 
 
 @kb.command("build")
-@_KB_OPTION
+@kb_option
 @click.option("--force", is_flag=True, help="Rebuild even when the persisted index is fresh.")
 def build(kb_dir: Path | None, force: bool) -> None:
     """Build (or check) the persisted FAISS index of the KB."""
-    from localbt.kb import index as kbindex
-    from localbt.kb.retrieve import Retriever
-    from localbt.kb.store import load_kb
 
     store = load_kb(kb_dir)
     if force:
@@ -53,13 +55,11 @@ def build(kb_dir: Path | None, force: bool) -> None:
 
 
 @kb.command("list")
-@_KB_OPTION
+@kb_option
 @_FORMAT
 @click.option("--domain", default=None, help="Only entries of this domain.")
 def list_cmd(kb_dir: Path | None, fmt: str, domain: str | None) -> None:
     """List the entries: id, domain, phases x steps, task."""
-    from localbt.kb.store import load_kb
-    from localbt.tree import actions
 
     store = load_kb(kb_dir)
     rows = []
@@ -86,18 +86,16 @@ def list_cmd(kb_dir: Path | None, fmt: str, domain: str | None) -> None:
 
 @kb.command("show")
 @click.argument("entry_id", metavar="ID")
-@_KB_OPTION
+@kb_option
 @_FORMAT
 def show(entry_id: str, kb_dir: Path | None, fmt: str) -> None:
     """Print one entry as Phase-Step text (or its JSON)."""
-    from localbt.kb.store import dumps_entry, load_kb
 
     store = load_kb(kb_dir)
     tree = store.get(entry_id)
     if fmt == "json":
         click.echo(dumps_entry(tree), nl=False)
         return
-    from localbt.phasestep import render_tree
 
     click.echo(f"Task: {tree.task}  [{tree.domain}]  ({store.files.get(entry_id, '')})")
     if tree.description:
@@ -107,7 +105,7 @@ def show(entry_id: str, kb_dir: Path | None, fmt: str) -> None:
 
 @kb.command("search")
 @click.argument("query", required=False)
-@_KB_OPTION
+@kb_option
 @click.option("-k", "k", type=click.IntRange(min=1), default=5, show_default=True)
 @_FORMAT
 @click.option(
@@ -122,8 +120,6 @@ def search(
     query: str | None, kb_dir: Path | None, k: int, fmt: str, queries_file: Path | None, raw: bool
 ) -> None:
     """Rank KB entries for QUERY (or for each line of --queries FILE)."""
-    from localbt.errors import UsageError
-    from localbt.kb.retrieve import get_retriever
 
     if (query is None) == (queries_file is None):
         raise UsageError("kb search: give either QUERY or --queries FILE, not both or neither")
@@ -149,7 +145,7 @@ def search(
 
 @kb.command("add")
 @click.argument("file", type=click.Path(path_type=Path, dir_okay=False, exists=True))
-@_KB_OPTION
+@kb_option
 @click.option("--id", "entry_id", default=None, help="Entry id (default: the file's id or stem).")
 @click.option("--domain", default=None, help="Domain slug (default: the file's domain).")
 @click.option("--force", is_flag=True, help="Replace an entry with the same id.")
@@ -157,13 +153,7 @@ def add(
     file: Path, kb_dir: Path | None, entry_id: str | None, domain: str | None, force: bool
 ) -> None:
     """Add a 3-layer tree (tree.json) to the KB; BT.CPP XML goes through `kb import`."""
-    from dataclasses import replace
 
-    from localbt.config import default_kb_dir
-    from localbt.errors import KBError
-    from localbt.export.treejson import read_tree
-    from localbt.kb.importer import slugify
-    from localbt.kb.store import save_entry
 
     if file.suffix.lower() == ".xml":
         raise KBError(f"{file}: BehaviorTree.CPP XML is added with `localbt kb import {file}`")
@@ -181,16 +171,11 @@ def add(
 
 @kb.command("import")
 @click.argument("paths", nargs=-1, required=True, type=click.Path(path_type=Path))
-@_KB_OPTION
+@kb_option
 @click.option("--domain", default="imported", show_default=True, help="Domain of the new entries.")
 @click.option("--force", is_flag=True, help="Replace entries with the same id.")
 def import_cmd(paths: tuple[Path, ...], kb_dir: Path | None, domain: str, force: bool) -> None:
     """Import BehaviorTree.CPP XML files or folders (id = file stem) as 3-layer sources."""
-    from localbt.config import default_kb_dir
-    from localbt.errors import KBError
-    from localbt.kb.importer import import_paths
-    from localbt.kb.store import save_entry
-    from localbt.tree import actions
 
     folder = kb_dir or default_kb_dir()
     taken: set[str] = set()

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import click
 
+from localbt.errors import ModelError
+from localbt.llm import presets as m
+
 
 @click.group("models")
 def models() -> None:
@@ -13,7 +16,6 @@ def models() -> None:
 @models.command("list")
 def list_cmd() -> None:
     """Presets and models/*.gguf, with prompting style, size and whether the file is there."""
-    from localbt import models as m
 
     default = m.default_name()
     rows: list[tuple[str, ...]] = []
@@ -42,7 +44,6 @@ def list_cmd() -> None:
 @click.argument("name", required=False)
 def path_cmd(name: str | None) -> None:
     """Print the GGUF path of the default (or named) model as the last line."""
-    from localbt import models as m
 
     model = m.resolve(name)
     click.echo(str(model.path))
@@ -51,8 +52,6 @@ def path_cmd(name: str | None) -> None:
 @models.command("verify")
 def verify_cmd() -> None:
     """Check the sha256 of every packaged model (re-hashing the files)."""
-    from localbt import models as m
-    from localbt.errors import ModelError
 
     bad = 0
     for p in m.presets():
@@ -73,7 +72,6 @@ def verify_cmd() -> None:
 @click.option("--fresh", is_flag=True, help="Re-hash files even when their check is remembered.")
 def prepare_cmd(fresh: bool) -> None:
     """Assemble or locate every packaged model and verify it (quick once done)."""
-    from localbt import models as m
 
     for model, digest in m.prepare(fresh=fresh):
         click.echo(f"ready  {model.name}  {digest[:16]}  {model.path}")

@@ -2,7 +2,8 @@
 FAISS index over them (``index``), source-task selection (``retrieve``) and BehaviorTree.CPP
 import (``importer``).
 
-Only ``store`` is light; the other modules import numpy/faiss/the encoder inside functions.
+Every module is light to import: numpy, faiss and the sentence encoder's model load inside
+functions, on first use.
 """
 
 from __future__ import annotations

@@ -27,12 +27,12 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+from localbt.encoder import Encoder
+from localbt.formats.btcpp_read import from_xml
 from localbt.tree import Node, TaskTree, walk
 
 if TYPE_CHECKING:
     import numpy as np
-
-    from localbt.embed import Encoder
 
 #: Bumped whenever the text or weighting below changes: persisted indexes then rebuild.
 EMBEDDING_VERSION = "tree-embed/7"  # 7: one text per encoder pass (bit-stable vectors)
@@ -154,8 +154,6 @@ def full_root(tree: TaskTree) -> tuple[Node, list[str]]:
     """The tree to embed and its XML comments: the kept BehaviorTree.CPP original if any."""
     xml = tree.extra.get("btcpp_xml") if tree.extra else None
     if isinstance(xml, str) and xml.strip():
-        from localbt.export.btcpp import from_xml
-
         comments = [c.strip() for c in _COMMENT.findall(xml) if c.strip()]
         return from_xml(xml, source=f"kb entry {tree.id}").root, comments
     return tree.root, []

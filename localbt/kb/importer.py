@@ -26,8 +26,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from localbt.errors import KBError, LocalBTError
-from localbt.kb.embedding import humanize
+from localbt.formats.btcpp_read import from_xml
+from localbt.kb.embedding import humanize, split_identifier
 from localbt.kb.store import ID_PATTERN
+from localbt.text import slug
 from localbt.tree import CONDITION, Category, Node, TaskTree, three_layer
 
 MAX_PHASES = 5
@@ -49,15 +51,13 @@ class ImportReport:
 
 
 def slugify(text: str) -> str:
-    """A lowercase-hyphen id from a file stem: "Nav2_Replan v2" -> "nav2-replan-v2"."""
-    words = [w.lower() for w in re.split(r"[^A-Za-z0-9]+", " ".join(_split_camel(text))) if w]
-    return "-".join(words)
+    """A lowercase-hyphen id from a file stem: "Nav2_Replan v2" -> "nav2-replan-v2".
 
-
-def _split_camel(text: str) -> list[str]:
-    from localbt.kb.embedding import split_identifier
-
-    return split_identifier(text)
+    CamelCase splits words ("ComputePathToPose" -> "compute-path-to-pose"); there is no length
+    limit, accented letters split words, and a stem without a letter or digit gives "".
+    """
+    words = " ".join(split_identifier(text))
+    return slug(words, None, fold_accents=False, empty="")
 
 
 def step_text(leaf: Node) -> str:
@@ -133,8 +133,6 @@ def import_xml(
     text: str, *, entry_id: str, domain: str = DEFAULT_DOMAIN, source: str = "<xml>"
 ) -> TaskTree:
     """One KB entry from BehaviorTree.CPP XML text (``XMLImportError``/``KBError`` if unusable)."""
-    from localbt.export.btcpp import from_xml
-
     if not ID_PATTERN.match(entry_id):
         raise KBError(f"{source}: entry id {entry_id!r} is not a lowercase-hyphen slug")
     full = from_xml(text, source=source)

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 
 from localbt.config import VERSION, cache_dir
 from localbt.errors import KBError
-from localbt.fsutil import atomic_write_bytes, atomic_write_text
+from localbt.files import atomic_write_bytes, atomic_write_text
 
 if TYPE_CHECKING:
     import numpy as np

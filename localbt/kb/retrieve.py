@@ -14,6 +14,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from localbt.encoder import Encoder, get_encoder
 from localbt.errors import KBError, LocalBTError
 from localbt.kb import index as kbindex
 from localbt.kb.embedding import (
@@ -27,13 +28,11 @@ from localbt.kb.embedding import (
     weights_for,
 )
 from localbt.kb.store import KnowledgeBase, load_kb
+from localbt.taskspec import TaskSpec, parse_task
 from localbt.tree import TaskTree
 
 if TYPE_CHECKING:
     import numpy as np
-
-    from localbt.embed import Encoder
-    from localbt.taskspec import TaskSpec
 
 #: Scores are rounded so that printed rankings are the same bytes on every run.
 SCORE_DIGITS = 6
@@ -44,8 +43,6 @@ CANDIDATES = 64
 
 def retrieval_text(query: str) -> str:
     """The core phrase of a one-line task; long texts (summaries) are used as they are."""
-    from localbt.taskspec import parse_task
-
     try:
         return parse_task(query).core
     except LocalBTError:
@@ -76,8 +73,6 @@ class Retriever:
         if not kb.entries:
             raise KBError(f"knowledge base {kb.path} is empty")
         if encoder is None:
-            from localbt.embed import get_encoder
-
             encoder = get_encoder()
         self.kb = kb
         self.encoder = encoder

@@ -21,7 +21,8 @@ from pathlib import Path
 
 from localbt.config import default_kb_dir
 from localbt.errors import KBError, LocalBTError
-from localbt.fsutil import atomic_write_text
+from localbt.files import atomic_write_text
+from localbt.formats import treejson
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
 
 
@@ -184,8 +185,6 @@ def parse_entry(data: bytes | str, file: Path | str) -> TaskTree:
 
 def _loads_tree(text: str, source: str) -> TaskTree:
     """Parse ``localbt.tree/1`` JSON with the shared reader, turning its errors into KBError."""
-    from localbt.export import treejson
-
     try:
         return treejson.loads(text, source=source)
     except KBError:
@@ -199,8 +198,6 @@ def _loads_tree(text: str, source: str) -> TaskTree:
 
 def dumps_entry(tree: TaskTree) -> str:
     """The canonical file text of an entry (the shared JSON writer, one trailing newline)."""
-    from localbt.export import treejson
-
     text = treejson.dumps(tree)
     return text if text.endswith("\n") else text + "\n"
 

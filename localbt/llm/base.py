@@ -9,9 +9,10 @@ show what the model saw and said. Backends: ``llama.LlamaDecoder`` (real GGUF mo
 from __future__ import annotations
 
 import hashlib
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Protocol, runtime_checkable
+from typing import Any, Protocol
 
 #: Why a completion ended: the grammar (or a stop string / end-of-text) closed it, or the token
 #: budget ran out.
@@ -78,11 +79,12 @@ def grammar_sha256(grammar: str | None) -> str | None:
 
 
 class LineGuard(Protocol):
-    """Checks an answer while it is decoded (``localbt.stepguard.StepGuard``).
+    """Checks an answer while it is decoded (``localbt.generation.stepguard.StepGuard``).
 
-    ``checkpoint(text)``: a line the guard may refuse begins here (the decoder keeps a snapshot).
-    ``refuse(text)``: ``text`` ends with a finished line; True sends the decoder back to the last
-    snapshot to start that line differently. At most ``retries`` refusals per snapshot.
+    ``checkpoint(text)``: a line the guard may refuse begins here (the decoder keeps a
+    checkpoint, ``localbt.llm.rollback``). ``refuse(text)``: ``text`` ends with a finished line;
+    True sends the decoder back to the last checkpoint to start that line differently. At most
+    ``retries`` refusals per checkpoint.
     """
 
     retries: int
@@ -92,12 +94,25 @@ class LineGuard(Protocol):
     def refuse(self, text: str) -> bool: ...
 
 
-@runtime_checkable
-class Decoder(Protocol):
+@dataclass(frozen=True)
+class Request:
+    """The arguments of one ``Decoder.complete`` call, as the backend receives them."""
+
+    prompt: str
+    grammar: str | None
+    max_tokens: int
+    stop: Sequence[str]
+    purpose: str
+    sampling: Sampling | None
+    guard: LineGuard | None
+
+
+class Decoder(ABC):
     """A text generator; ``complete`` is greedy and appends one ``CallRecord`` to ``calls``.
 
     ``prompt_style`` is ``"completion"`` (base models: the prompt is continued as is) or
     ``"chat"`` (instruct models: the decoder wraps the prompt in the model's chat template).
+    A backend implements ``_complete``; the signature of ``complete`` is written here only.
     """
 
     model_id: str
@@ -114,4 +129,43 @@ class Decoder(Protocol):
         purpose: str = "complete",
         sampling: Sampling | None = None,
         guard: LineGuard | None = None,
-    ) -> Completion: ...
+    ) -> Completion:
+        """Greedy completion of ``prompt`` under GBNF ``grammar`` (None: free text), at most
+        ``max_tokens`` tokens, cut at the first ``stop`` string; ``guard`` may refuse lines
+        while they are decoded (backends that cannot go back ignore it)."""
+        return self._complete(Request(prompt, grammar, max_tokens, stop, purpose, sampling, guard))
+
+    @abstractmethod
+    def _complete(self, request: Request) -> Completion:
+        """The backend's answer to ``request``, returned through ``_record``."""
+
+    def _record(
+        self,
+        request: Request,
+        completion: Completion,
+        prompt: str,
+        max_tokens: int,
+        sampling: Sampling,
+        refused: Sequence[str] = (),
+    ) -> Completion:
+        """Append the call's ``CallRecord`` to ``calls`` and return ``completion``. ``prompt`` is
+        the text the model saw, ``max_tokens`` the budget it had, ``sampling`` what it used,
+        ``refused`` the lines the guard sent back."""
+        self.calls.append(
+            CallRecord(
+                purpose=request.purpose,
+                prompt=prompt,
+                output=completion.text,
+                prompt_tokens=completion.prompt_tokens,
+                completion_tokens=completion.completion_tokens,
+                seconds=completion.seconds,
+                grammar_sha256=grammar_sha256(request.grammar),
+                model=self.model_id,
+                finish_reason=completion.finish_reason,
+                max_tokens=max_tokens,
+                sampling=sampling.to_json(),
+                grammar=request.grammar,
+                refused=list(refused),
+            )
+        )
+        return completion

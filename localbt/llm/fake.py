@@ -16,9 +16,9 @@ from localbt.llm.base import (
     FINISH_STOP,
     CallRecord,
     Completion,
-    LineGuard,
+    Decoder,
+    Request,
     Sampling,
-    grammar_sha256,
 )
 
 
@@ -27,7 +27,7 @@ def _count_tokens(text: str) -> int:
     return len(text.split())
 
 
-class FakeDecoder:
+class FakeDecoder(Decoder):
     """``FakeDecoder(["Phase 1.\\nStep 1. Pick it.\\n"])`` or ``FakeDecoder(lambda p: ...)``."""
 
     prompt_style = "completion"
@@ -53,56 +53,28 @@ class FakeDecoder:
         """Add one scripted answer; answers are used first in, first out."""
         self._queue.append(text)
 
-    def complete(
-        self,
-        prompt: str,
-        *,
-        grammar: str | None = None,
-        max_tokens: int,
-        stop: Sequence[str] = (),
-        purpose: str = "complete",
-        sampling: Sampling | None = None,
-        guard: LineGuard | None = None,
-    ) -> Completion:
+    def _complete(self, request: Request) -> Completion:
         # ``guard`` is accepted and not applied: a script has no second-best continuation.
         if self._queue:
             text = self._queue.popleft()
         elif self._fn is not None:
-            text = self._fn(prompt)
+            text = self._fn(request.prompt)
         else:
-            raise DecodeError(f"fake decoder has no scripted answer left for a {purpose!r} call")
-        for s in stop:
+            raise DecodeError(
+                f"fake decoder has no scripted answer left for a {request.purpose!r} call"
+            )
+        for s in request.stop:
             if s and s in text:
                 text = text[: text.index(s)]
         finish = FINISH_STOP
         pieces = text.split()
-        if len(pieces) > max_tokens:
+        if len(pieces) > request.max_tokens:
             # Mimic a budget cut: keep the first max_tokens pieces verbatim.
             end = 0
-            for piece in pieces[:max_tokens]:
+            for piece in pieces[: request.max_tokens]:
                 end = text.index(piece, end) + len(piece)
             text, finish = text[:end], FINISH_LENGTH
-        completion = Completion(
-            text=text,
-            prompt_tokens=_count_tokens(prompt),
-            completion_tokens=_count_tokens(text),
-            seconds=0.0,
-            finish_reason=finish,
-        )
-        self.calls.append(
-            CallRecord(
-                purpose=purpose,
-                prompt=prompt,
-                output=text,
-                prompt_tokens=completion.prompt_tokens,
-                completion_tokens=completion.completion_tokens,
-                seconds=0.0,
-                grammar_sha256=grammar_sha256(grammar),
-                model=self.model_id,
-                finish_reason=finish,
-                max_tokens=max_tokens,
-                sampling=(sampling or Sampling()).to_json(),
-                grammar=grammar,
-            )
-        )
-        return completion
+        n_in, n_out = _count_tokens(request.prompt), _count_tokens(text)
+        completion = Completion(text, n_in, n_out, seconds=0.0, finish_reason=finish)
+        sampling = request.sampling or Sampling()
+        return self._record(request, completion, request.prompt, request.max_tokens, sampling)

@@ -1,14 +1,15 @@
 """GGUF models through llama-cpp-python: greedy, seeded, grammar-constrained, every call recorded.
 
-The weights are loaded once per decoder (``models.load_decoder`` keeps one decoder per process).
+The weights are loaded once per decoder (``presets.load_decoder`` keeps one decoder per process).
 The context is sized from the prompt plus the answer's bound: it starts at ``MIN_CTX`` and the
 model is re-created with a larger context only when a request needs one. Every call starts from
 an empty KV cache, so an answer never depends on what was decoded before it (same prompt, same
 bytes, whatever the call order).
 
 The decode loop itself lives in ``_decode`` alone: it uses ``localbt.llm.fastdecode.greedy_decode``
-when that module is present (``LOCALBT_DECODE=llama`` forces llama-cpp-python's own
-``create_completion``), so a faster loop can be swapped in without touching anything else.
+(``LOCALBT_DECODE=llama`` forces llama-cpp-python's own ``create_completion``, the reference the
+fast loop is tested against). Private ``Llama`` attributes are read through
+``localbt.llm.llama_internals`` only.
 """
 
 from __future__ import annotations
@@ -29,10 +30,14 @@ from localbt.llm.base import (
     FINISH_STOP,
     CallRecord,
     Completion,
+    Decoder,
     LineGuard,
+    Request,
     Sampling,
-    grammar_sha256,
 )
+from localbt.llm.fastdecode import greedy_decode
+from localbt.llm.llama_internals import LlamaInternals
+from localbt.llm.sampler import parse_grammar
 
 #: Smallest context a decoder is created with; grown in steps of ``CTX_STEP``.
 MIN_CTX = 2048
@@ -57,7 +62,7 @@ def _quiet_stderr() -> Iterator[None]:
         os.close(fd)
 
 
-class LlamaDecoder:
+class LlamaDecoder(Decoder):
     """A loaded GGUF model. ``prompt_style`` "chat" wraps prompts in the model's chat template."""
 
     def __init__(
@@ -120,7 +125,7 @@ class LlamaDecoder:
         self._llama = llama
         _OPEN.add(self)
         self._n_ctx = llama.n_ctx()
-        self._n_ctx_train = int(llama._model.n_ctx_train())
+        self._n_ctx_train = LlamaInternals(llama).n_ctx_train()
         if self.prompt_style == "chat" and self._chat is None:
             self._chat = self._chat_formatter(llama)
 
@@ -135,7 +140,7 @@ class LlamaDecoder:
             tid = llama.metadata.get(key)
             if tid is None:
                 return ""
-            return llama._model.token_get_text(int(tid))
+            return LlamaInternals(llama).token_text(int(tid))
 
         return Jinja2ChatFormatter(
             template=template,
@@ -148,7 +153,7 @@ class LlamaDecoder:
         if needed <= self._n_ctx:
             return
         # Never beyond the model's training context: there the budget shrinks instead, and a
-        # cut answer keeps its complete prefix (generate.read_answer).
+        # cut answer keeps its complete prefix (fragment.read_answer).
         limit = max(self._n_ctx_train or needed, MIN_CTX)
         size = min(max(MIN_CTX, -(-needed // CTX_STEP) * CTX_STEP), limit)
         if size > self._n_ctx:
@@ -169,21 +174,12 @@ class LlamaDecoder:
 
     # --- decoding ----------------------------------------------------------------------------
 
-    def complete(
-        self,
-        prompt: str,
-        *,
-        grammar: str | None = None,
-        max_tokens: int,
-        stop: Sequence[str] = (),
-        purpose: str = "complete",
-        sampling: Sampling | None = None,
-        guard: LineGuard | None = None,
-    ) -> Completion:
+    def _complete(self, request: Request) -> Completion:
+        purpose, max_tokens = request.purpose, request.max_tokens
         if max_tokens < 1:
             raise DecodeError(f"{purpose}: max_tokens must be at least 1, got {max_tokens}")
-        sampling = sampling or self.sampling
-        text_in = self.format_prompt(prompt)
+        sampling = request.sampling or self.sampling
+        text_in = self.format_prompt(request.prompt)
         tokens = self.tokenize(text_in)
         needed = len(tokens) + max_tokens + 1
         self._ensure_ctx(needed)
@@ -197,33 +193,13 @@ class LlamaDecoder:
                 )
         start = time.perf_counter()
         stats: dict[str, int] = {}
-        n_out, text, finish = self._decode(tokens, grammar, budget, stop, sampling, guard, stats)
+        n_out, text, finish = self._decode(
+            tokens, request.grammar, budget, request.stop, sampling, request.guard, stats
+        )
         seconds = time.perf_counter() - start
-        completion = Completion(
-            text=text,
-            prompt_tokens=len(tokens),
-            completion_tokens=n_out,
-            seconds=seconds,
-            finish_reason=finish,
-        )
-        self.calls.append(
-            CallRecord(
-                purpose=purpose,
-                prompt=text_in,
-                output=text,
-                prompt_tokens=len(tokens),
-                completion_tokens=n_out,
-                seconds=seconds,
-                grammar_sha256=grammar_sha256(grammar),
-                model=self.model_id,
-                finish_reason=finish,
-                max_tokens=budget,
-                sampling=sampling.to_json(),
-                grammar=grammar,
-                refused=list(getattr(guard, "refused", ())),
-            )
-        )
-        return completion
+        completion = Completion(text, len(tokens), n_out, seconds=seconds, finish_reason=finish)
+        refused = getattr(request.guard, "refused", ())
+        return self._record(request, completion, text_in, budget, sampling, refused)
 
     def check_grammar(self, grammar: str) -> None:
         """Compile ``grammar`` against this model's vocabulary; ``DecodeError`` if llama.cpp
@@ -231,12 +207,7 @@ class LlamaDecoder:
         import llama_cpp
 
         with _quiet_stderr():
-            sampler = llama_cpp.llama_sampler_init_grammar(
-                self._llama._model.vocab, grammar.encode("utf-8"), b"root"
-            )
-        if not sampler:
-            first = grammar.strip().splitlines()[0] if grammar.strip() else "<empty>"
-            raise DecodeError(f"llama.cpp rejected the GBNF grammar starting {first[:60]!r}")
+            sampler = parse_grammar(LlamaInternals(self._llama).vocab, grammar)
         llama_cpp.llama_sampler_free(sampler)
 
     def _compile(self, grammar: str) -> Any:
@@ -262,25 +233,19 @@ class LlamaDecoder:
         llama = self._llama
         llama.reset()
         if os.environ.get(DECODE_ENV, "auto") != "llama":
-            try:
-                from localbt.llm.fastdecode import greedy_decode
-            except ModuleNotFoundError as exc:
-                if exc.name != "localbt.llm.fastdecode":
-                    raise
-            else:
-                out, text, finish = greedy_decode(
-                    llama,
-                    tokens,
-                    grammar,
-                    max_tokens,
-                    stop,
-                    frequency_penalty=sampling.frequency_penalty,
-                    presence_penalty=sampling.presence_penalty,
-                    repeat_penalty=sampling.repeat_penalty,
-                    stats=stats,
-                    guard=guard,
-                )
-                return len(out), text, finish
+            out, text, finish = greedy_decode(
+                llama,
+                tokens,
+                grammar,
+                max_tokens,
+                stop,
+                frequency_penalty=sampling.frequency_penalty,
+                presence_penalty=sampling.presence_penalty,
+                repeat_penalty=sampling.repeat_penalty,
+                stats=stats,
+                guard=guard,
+            )
+            return len(out), text, finish
         compiled = self._compile(grammar) if grammar is not None else None
         # Every sampling parameter is set: create_completion's defaults sample at 0.8 and cut
         # with top-k/top-p/min-p; at temperature 0 the choice is the arg-max either way.

@@ -1,0 +1,326 @@
+"""``localbt run``: a batch of jobs into one output folder, resumable and reproducible.
+
+Layout of the output folder::
+
+    DIR/<job-id>/tree.json tree.xml tree.txt calls.jsonl [tree.svg]
+    DIR/summary.json  DIR/manifest.json
+
+Nothing is ever half-written: a job's files are written into ``DIR/.partial-<id>/`` and the
+folder is renamed to ``DIR/<id>/`` in one step, so a job folder exists only when complete. A
+killed batch rerun with ``--resume`` removes partial folders, skips complete jobs and redoes the
+rest. The tree files depend only on the inputs; timestamps live in ``manifest.json`` alone.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from localbt.batch.jobs import Job, check_options
+from localbt.config import VERSION
+from localbt.errors import LocalBTError, UsageError
+from localbt.files import atomic_write_bytes, atomic_write_text
+from localbt.formats import render, treejson
+from localbt.formats.dispatch import render_text
+from localbt.tree import TaskTree, actions
+
+TREE_FILES: tuple[str, ...] = ("tree.json", "tree.xml", "tree.txt", "calls.jsonl")
+PARTIAL_PREFIX = ".partial-"
+OLD_PREFIX = ".old-"
+
+
+class GenerationResultLike(Protocol):
+    tree: TaskTree
+    calls: Sequence[Any]
+
+
+class TreeGenerator(Protocol):
+    """What a batch needs of the pipeline: one call per job (see ``localbt.pipeline``)."""
+
+    def generate(self, task: str, **options: Any) -> GenerationResultLike: ...
+
+
+@dataclass
+class JobOutcome:
+    """What the summary says of one job."""
+
+    id: str
+    task: str
+    line: int
+    status: str  # "ok", "error", "skipped" (finished in an earlier run)
+    error: str | None = None
+    source: str | None = None
+    actions: int | None = None
+    seconds: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"id": self.id, "task": self.task, "line": self.line, "status": self.status}
+        for key in ("error", "source", "actions", "seconds"):
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = value
+        return out
+
+
+@dataclass
+class BatchReport:
+    outcomes: list[JobOutcome] = field(default_factory=list)
+
+    @property
+    def failed(self) -> list[JobOutcome]:
+        return [o for o in self.outcomes if o.status == "error"]
+
+
+def _dumps(obj: object) -> str:
+    return json.dumps(obj, indent=2, ensure_ascii=False, sort_keys=False) + "\n"
+
+
+def render_job_files(result: GenerationResultLike) -> dict[str, str]:
+    """The text of every tree file of a job; the same result always gives the same bytes."""
+    fragment = getattr(result, "fragment", None) or result.tree
+    files = {
+        "tree.json": render_text(result.tree, "json"),
+        "tree.xml": render_text(result.tree, "xml"),
+        "tree.txt": render_text(fragment, "txt"),
+        "calls.jsonl": "".join(
+            json.dumps(call.to_json(), ensure_ascii=False, sort_keys=True) + "\n" for call in result.calls
+        ),
+    }
+    return files
+
+
+def _picture(tree: TaskTree) -> tuple[str, bytes] | None:
+    """An SVG of the tree where Graphviz is installed; ``None`` where it is not."""
+    if shutil.which("dot") is None:
+        return None
+    try:
+        return "tree.svg", render.render_image(tree, "svg")
+    except LocalBTError:
+        return None
+
+
+def prepare_out_dir(out: Path, *, resume: bool, force: bool) -> None:
+    """Refuse to mix a new batch into an old one unless asked; clear partial leftovers."""
+    if resume and force:
+        raise UsageError("--resume and --force contradict each other: choose one")
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"output {out} exists and is not a folder")
+    if out.is_dir() and any(out.iterdir()) and not (resume or force):
+        raise UsageError(f"output folder {out} is not empty: pass --resume to continue it or --force to overwrite")
+    out.mkdir(parents=True, exist_ok=True)
+    for leftover in out.iterdir():
+        if leftover.name.startswith((PARTIAL_PREFIX, OLD_PREFIX)) and leftover.is_dir():
+            shutil.rmtree(leftover)
+        elif leftover.name.startswith(".") and leftover.name.endswith(".tmp"):
+            leftover.unlink()
+
+
+def is_complete(job_dir: Path) -> bool:
+    return job_dir.is_dir() and all((job_dir / name).is_file() for name in TREE_FILES)
+
+
+def _commit_job_dir(partial: Path, final: Path) -> None:
+    """Move a finished job folder into place (replacing an older one under --force)."""
+    if final.exists():
+        old = final.with_name(f"{OLD_PREFIX}{final.name}")
+        if old.exists():
+            shutil.rmtree(old)
+        os.rename(final, old)
+        os.rename(partial, final)
+        shutil.rmtree(old)
+    else:
+        os.rename(partial, final)
+    _fsync_dir(final.parent)
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_job_files(folder: Path, result: GenerationResultLike) -> None:
+    """Every file of one result into ``folder``, each written atomically."""
+    for name, text in render_job_files(result).items():
+        atomic_write_text(folder / name, text)
+    picture = _picture(result.tree)
+    if picture is not None:
+        name, data = picture
+        atomic_write_bytes(folder / name, data)
+
+
+def write_job(out: Path, job: Job, result: GenerationResultLike) -> Path:
+    """Write every file of ``job`` into a partial folder, then rename it into place."""
+    partial = out / f"{PARTIAL_PREFIX}{job.id}"
+    if partial.exists():
+        shutil.rmtree(partial)
+    partial.mkdir(parents=True)
+    write_job_files(partial, result)
+    final = out / job.id
+    _commit_job_dir(partial, final)
+    return final
+
+
+def _outcome_from_folder(job: Job, job_dir: Path) -> JobOutcome:
+    return _tree_outcome(job, "skipped", treejson.read_tree(job_dir / "tree.json"))
+
+
+def _tree_outcome(job: Job, status: str, tree: TaskTree, **extra: Any) -> JobOutcome:
+    """The outcome of a job that has a tree: its source and Action count go in the summary."""
+    return JobOutcome(
+        job.id,
+        job.task,
+        job.line,
+        status,
+        source=tree.source.id if tree.source else None,
+        actions=len(actions(tree.root)),
+        **extra,
+    )
+
+
+class Progress:
+    """A bar with ETA on a terminal, plain lines otherwise (logs, CI)."""
+
+    def __init__(self, total: int, stream: Any = None) -> None:
+        self.total = total
+        self.stream = stream or sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.done = 0
+        self.start = time.monotonic()
+
+    def update(self, outcome: JobOutcome) -> None:
+        self.done += 1
+        elapsed = time.monotonic() - self.start
+        rate = elapsed / self.done if self.done else 0.0
+        eta = rate * (self.total - self.done)
+        label = f"{outcome.id} {outcome.status}"
+        if outcome.error:
+            label += f": {outcome.error}"
+        if self.tty:
+            width = 24
+            filled = int(width * self.done / max(1, self.total))
+            bar = "#" * filled + "-" * (width - filled)
+            self.stream.write(f"\r[{bar}] {self.done}/{self.total} ETA {eta:5.0f}s  {label[:60]:<60}")
+            if self.done == self.total:
+                self.stream.write("\n")
+        else:
+            self.stream.write(f"[{self.done}/{self.total}] {label} (ETA {eta:.0f}s)\n")
+        self.stream.flush()
+
+
+def run_batch(
+    jobs: Sequence[Job],
+    out: Path,
+    generator_for: Callable[[str | None], TreeGenerator],
+    *,
+    options: Mapping[str, Any] | None = None,
+    resume: bool = False,
+    force: bool = False,
+    manifest_extra: Callable[[], Mapping[str, Any]] | None = None,
+    progress: Progress | None = None,
+) -> BatchReport:
+    """Run ``jobs`` into ``out``. ``generator_for(model)`` returns the (cached) pipeline of a
+    model name, so each model loads once per batch. Batch-wide ``options`` are overridden by
+    a job's own. Errors of one job are recorded, never raised."""
+    try:
+        batch_options = check_options(dict(options or {}))
+    except ValueError as exc:
+        raise UsageError(f"batch option: {exc}") from None
+    prepare_out_dir(out, resume=resume, force=force)
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    report = BatchReport()
+    progress = progress or Progress(len(jobs))
+    for job in jobs:
+        outcome = _run_one(job, out, generator_for, batch_options, resume=resume)
+        report.outcomes.append(outcome)
+        progress.update(outcome)
+        _write_summary(out, report, total=len(jobs))
+    manifest = {
+        "format": "localbt.manifest/1",
+        "program": "localbt",
+        "version": VERSION,
+        "started": started,
+        "finished": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "options": batch_options,
+        "jobs": len(jobs),
+        "failed": len(report.failed),
+    }
+    if manifest_extra is not None:
+        manifest.update(manifest_extra())
+    atomic_write_text(out / "manifest.json", _dumps(manifest))
+    return report
+
+
+def _run_one(
+    job: Job,
+    out: Path,
+    generator_for: Callable[[str | None], TreeGenerator],
+    batch_options: Mapping[str, Any],
+    *,
+    resume: bool,
+) -> JobOutcome:
+    if job.error is not None:
+        return JobOutcome(job.id, job.task, job.line, "error", error=job.error)
+    job_dir = out / job.id
+    if resume and is_complete(job_dir):
+        try:
+            return _outcome_from_folder(job, job_dir)
+        except LocalBTError:
+            pass  # a folder we cannot read back is redone
+    merged = {**batch_options, **job.options}
+    model = merged.pop("model", None)
+    began = time.monotonic()
+    try:
+        generator = generator_for(model)
+        result = generator.generate(job.task, **merged)
+        write_job(out, job, result)
+    except LocalBTError as exc:
+        return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: {exc}")
+    return _tree_outcome(job, "ok", result.tree, seconds=round(time.monotonic() - began, 3))
+
+
+def _write_summary(out: Path, report: BatchReport, *, total: int) -> None:
+    outcomes = report.outcomes
+    summary = {
+        "format": "localbt.summary/1",
+        "jobs": total,
+        "done": len(outcomes),
+        "ok": sum(o.status in {"ok", "skipped"} for o in outcomes),
+        "failed": len(report.failed),
+        "results": [o.to_json() for o in outcomes],
+    }
+    atomic_write_text(out / "summary.json", _dumps(summary))
+
+
+def summary_table(report: BatchReport) -> str:
+    """The table printed at the end of a batch."""
+    rows = [("id", "status", "actions", "source", "seconds")]
+    for o in report.outcomes:
+        rows.append(
+            (
+                o.id,
+                o.status if not o.error else f"error: {o.error}"[:70],
+                "" if o.actions is None else str(o.actions),
+                o.source or "",
+                "" if o.seconds is None else f"{o.seconds:.1f}",
+            )
+        )
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) for cell, w in zip(r, widths)).rstrip() for r in rows]
+    ok = sum(o.status in {"ok", "skipped"} for o in report.outcomes)
+    lines.append(f"{ok} ok, {len(report.failed)} failed, {len(report.outcomes)} jobs")
+    return "\n".join(lines)

@@ -1,0 +1,145 @@
+"""What a robot can do: its capability verb list L and the threshold of the primitive test.
+
+The paper (section 3.2) calls a step primitive when its verb is close enough to a verb of L.
+L differs from robot to robot, so it lives in a profile (YAML or JSON file, or ``--verbs``), not
+in code. The default profile is the paper's L with the threshold calibrated for our encoder
+(all-MiniLM-L6-v2), see ``docs/construction.md`` (written by ``scripts/construct_report.py``).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from localbt.config import DEFAULT_VERBS
+from localbt.errors import FormatError, UsageError
+from localbt.text import is_verb_name
+
+#: How a verb is turned into encoder input (see ``localbt.construction.grounding.encode_verb``). Chosen by
+#: cross-validated F1 on ``localbt/data/verbs_labeled.tsv`` (table in docs/construction.md).
+DEFAULT_ENCODING = "must-delta"
+#: The angular-similarity threshold that goes with ``DEFAULT_ENCODING``. The paper's 0.5 was set
+#: for the Universal Sentence Encoder; with MiniLM it would mark every verb non-primitive.
+DEFAULT_THRESHOLD = 0.3137
+ENCODINGS: tuple[str, ...] = (
+    "bare",
+    "infinitive",
+    "carrier",
+    "carrier-delta",
+    "imperative-delta",
+    "must-delta",
+)
+
+
+@dataclass(frozen=True)
+class RobotProfile:
+    """A robot's capability verbs, the similarity threshold and the verb encoding."""
+
+    name: str = "default"
+    verbs: tuple[str, ...] = DEFAULT_VERBS
+    threshold: float = DEFAULT_THRESHOLD
+    encoding: str = DEFAULT_ENCODING
+
+    def __post_init__(self) -> None:
+        if not self.verbs:
+            raise UsageError(f"robot profile {self.name!r} has an empty verb list")
+        for verb in self.verbs:
+            if not is_verb_name(verb):
+                raise UsageError(
+                    f"robot profile {self.name!r}: verb {verb!r} must be lowercase words "
+                    "(e.g. 'pick' or 'pick up')"
+                )
+        if len(set(self.verbs)) != len(self.verbs):
+            raise UsageError(f"robot profile {self.name!r} lists a verb twice: {self.verbs}")
+        if not (-1.0 <= self.threshold <= 1.0):
+            raise UsageError(
+                f"robot profile {self.name!r}: threshold {self.threshold} must lie within -1..1"
+            )
+        if self.encoding not in ENCODINGS:
+            raise UsageError(
+                f"robot profile {self.name!r}: encoding {self.encoding!r} is not one of "
+                f"{', '.join(ENCODINGS)}"
+            )
+
+    def with_verbs(self, verbs: tuple[str, ...]) -> RobotProfile:
+        return RobotProfile(self.name, verbs, self.threshold, self.encoding)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "verbs": list(self.verbs),
+            "threshold": self.threshold,
+            "encoding": self.encoding,
+        }
+
+
+def default_profile() -> RobotProfile:
+    """The paper's L with the calibrated threshold."""
+    return RobotProfile()
+
+
+def parse_verbs(text: str) -> tuple[str, ...]:
+    """``"pick, Drop,push"`` -> ``("pick", "drop", "push")`` (for ``--verbs``)."""
+    verbs = tuple(v.strip().lower() for v in text.split(","))
+    if not text.strip() or any(not v for v in verbs):
+        raise UsageError(f"--verbs {text!r}: give verbs separated by commas, e.g. 'pick,drop'")
+    for verb in verbs:
+        if not is_verb_name(verb):
+            raise UsageError(f"--verbs: {verb!r} is not a verb (lowercase words only)")
+    if len(set(verbs)) != len(verbs):
+        raise UsageError(f"--verbs {text!r} lists a verb twice")
+    return verbs
+
+
+def load_profile(path: str | Path) -> RobotProfile:
+    """Read a profile file (``.yaml``/``.yml`` or ``.json``): ``name``, ``verbs``, optional
+    ``threshold`` and ``encoding``. Errors name the file and the field."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise UsageError(f"cannot read robot profile {p}: {exc.strerror or exc}") from None
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FormatError(f"{p}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    else:
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+            raise FormatError(f"{p}{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+    if not isinstance(data, dict):
+        raise FormatError(f"{p}: a robot profile must be a mapping with 'verbs'")
+    unknown = sorted(set(data) - {"name", "verbs", "threshold", "encoding"})
+    if unknown:
+        raise FormatError(f"{p}: unknown field(s) {', '.join(unknown)}")
+    name = data.get("name", p.stem)
+    if not isinstance(name, str) or not name.strip():
+        raise FormatError(f"{p}: field 'name' must be a non-empty string")
+    verbs = data.get("verbs")
+    if isinstance(verbs, str):
+        verbs = [v for v in verbs.split(",")]
+    if not isinstance(verbs, list) or not all(isinstance(v, str) for v in verbs):
+        raise FormatError(f"{p}: field 'verbs' must be a list of strings")
+    threshold = data.get("threshold", DEFAULT_THRESHOLD)
+    if isinstance(threshold, bool) or not isinstance(threshold, (int, float)):
+        raise FormatError(f"{p}: field 'threshold' must be a number")
+    encoding = data.get("encoding", DEFAULT_ENCODING)
+    if not isinstance(encoding, str):
+        raise FormatError(f"{p}: field 'encoding' must be a string")
+    try:
+        return RobotProfile(
+            name=name.strip(),
+            verbs=tuple(v.strip().lower() for v in verbs),
+            threshold=float(threshold),
+            encoding=encoding,
+        )
+    except UsageError as exc:
+        raise FormatError(f"{p}: {exc}") from None

@@ -1,0 +1,214 @@
+"""BehaviorTree.CPP v4 XML out of a :class:`~localbt.tree.TaskTree`.
+
+:func:`to_xml` writes one ``<BehaviorTree>`` and a ``<TreeNodesModel>`` declaring every Action,
+Condition and custom control/decorator, so Groot2 opens the file. Two modes:
+
+* faithful (default): every node as it is, ports and custom node types included; a robot that
+  registers those node types loads it.
+* portable (``portable=True``): loads into a stock BehaviorTree.CPP with only stub leaves and stub
+  decorators registered. Custom controls (Nav2's PipelineSequence, RecoveryNode, RoundRobin, ...)
+  become the nearest built-in control with the original type in ``_localbt_type``; ports of stub
+  nodes are written as ``_p.<port>`` (BehaviorTree.CPP ignores attributes starting with ``_`` but
+  would refuse ports its stubs do not declare). The reader (``btcpp_read``) undoes both, so either
+  file reads back to the same tree.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from localbt.errors import ExportError
+from localbt.formats.btcpp_nodes import (
+    BUILTIN_COMPOSITES,
+    BUILTIN_LEAVES,
+    PORTABLE_PORT_PREFIX,
+    PORTABLE_TYPE_ATTR,
+    STRUCTURAL_TAGS,
+    UNREGISTERED_CONTROLS,
+    assign_ids,
+    is_custom,
+    main_tree_id,
+    portable_control,
+)
+from localbt.tree import (
+    ACTION,
+    BUILTIN_CONTROLS,
+    CONDITION,
+    Category,
+    Node,
+    TaskTree,
+    child_segment,
+    validate,
+    walk,
+)
+
+_XML_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+_BAD_CHARS = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
+_SWITCH = re.compile(r"^Switch(\d)$")
+
+#: Numeric ports of built-ins that BehaviorTree.CPP reads or converts when it creates the tree:
+#: in portable mode a value that is not a whole number (a blackboard reference, an empty
+#: string) is replaced by this stand-in ("-": left out, the port has a default) and kept in
+#: ``_p.<port>``.
+_STAND_INS: dict[tuple[str, str], str] = {
+    ("Repeat", "num_cycles"): "1",
+    ("RetryUntilSuccessful", "num_attempts"): "1",
+    ("Timeout", "msec"): "60000",
+    ("Delay", "delay_msec"): "0",
+    ("Parallel", "success_count"): "-",
+    ("Parallel", "failure_count"): "-",
+}
+
+
+def _is_int(value: str) -> bool:
+    try:
+        int(value)
+    except ValueError:
+        return False
+    return True
+
+
+def _portable_tag(node: Node) -> str | None:
+    """The built-in a composite becomes in portable mode, or None when it loads as it is.
+
+    Custom controls and ``ManualSelector`` are not in a stock factory; a built-in control with a
+    child count BehaviorTree.CPP refuses at run time (IfThenElse/WhileDoElse need 2-3 children,
+    SwitchN needs N+1) could not be ticked. All become the nearest runnable control.
+    """
+    if node.kind is not Category.CONTROL:
+        return None
+    n = len(node.children)
+    if node.type in UNREGISTERED_CONTROLS:
+        return "Fallback"
+    if node.type in ("IfThenElse", "WhileDoElse"):
+        return None if 2 <= n <= 3 else "Sequence"
+    m = _SWITCH.match(node.type)
+    if m:
+        return None if n == int(m.group(1)) + 1 else "Fallback"
+    if node.type in BUILTIN_CONTROLS:
+        return None
+    return portable_control(node.type)
+
+
+def _attr(value: str, path: str) -> str:
+    if _BAD_CHARS.search(value):
+        raise ExportError(f"{path}: text {value!r} holds a character XML cannot carry")
+    return (
+        value.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+        .replace('"', "&quot;").replace("\n", "&#10;").replace("\r", "&#13;")
+        .replace("\t", "&#9;")
+    )
+
+
+@dataclass
+class _Model:
+    kind: str
+    ports: set[str] = field(default_factory=set)
+
+
+def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
+    """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable``)."""
+    validate(tree.root)
+    ids = assign_ids(tree.root)
+    models: dict[str, _Model] = {}
+    lines: list[str] = []
+
+    def declare(ident: str, kind: str, ports: Iterable[str], path: str) -> None:
+        model = models.setdefault(ident, _Model(kind))
+        if model.kind != kind:
+            raise ExportError(f"{path}: ID {ident!r} is used both as {model.kind} and as {kind}")
+        model.ports.update(ports)
+
+    def emit(node: Node, path: str, depth: int) -> None:
+        pad = "  " * depth
+        attrs: list[tuple[str, str]] = []
+        hide_ports = False
+        if node.is_leaf:
+            ident = node.id if node.id is not None else ids[(node.type, node.name)]
+            builtin = ident in BUILTIN_LEAVES
+            if not builtin:
+                declare(ident, node.type, (k for k, _ in node.ports), path)
+            hide_ports = portable and not builtin
+            plain = (
+                bool(_XML_NAME.match(ident))
+                and ident not in STRUCTURAL_TAGS
+                and ident not in BUILTIN_COMPOSITES
+                and BUILTIN_LEAVES.get(ident, node.type) == node.type
+            )
+            if plain:
+                tag = ident
+            else:
+                tag = node.type
+                attrs.append(("ID", ident))
+            default_name = ident
+        else:
+            custom = is_custom(node)
+            kind = "Control" if node.kind is Category.CONTROL else "Decorator"
+            if custom:
+                declare(node.type, kind, (k for k, _ in node.ports), path)
+            tag = node.type
+            if portable:
+                mapped = _portable_tag(node)
+                if mapped is not None:
+                    tag, custom = mapped, True
+            if not _XML_NAME.match(tag) or tag in STRUCTURAL_TAGS:
+                attrs.append(("ID", tag))
+                tag = kind
+            default_name = node.type
+            hide_ports = portable and custom
+        generic_id = any(k == "ID" for k, _ in attrs)
+        for key, _ in node.ports:
+            if not _XML_NAME.match(key) or key == "name" or (generic_id and key == "ID"):
+                raise ExportError(f"{path}: port name {key!r} cannot be written as an attribute")
+            if key == PORTABLE_TYPE_ATTR or key.startswith(PORTABLE_PORT_PREFIX):
+                raise ExportError(f"{path}: port name {key!r} is reserved by localbt")
+        if node.name != default_name:
+            attrs.append(("name", node.name))
+        generic_tag = tag in ("Control", "Decorator")
+        if portable and tag != node.type and not node.is_leaf and not generic_tag:
+            attrs.append((PORTABLE_TYPE_ATTR, node.type))
+        for key, value in node.ports:
+            hide = hide_ports or (portable and key == "ID")
+            stand_in = _STAND_INS.get((node.type, key), "") if portable and not hide else ""
+            if stand_in and not _is_int(value):
+                # Read when the tree is created: it must be a number there (docs/formats.md).
+                if stand_in != "-":
+                    attrs.append((key, stand_in))
+                hide = True
+            attrs.append((PORTABLE_PORT_PREFIX + key if hide else key, value))
+        text = "".join(f' {k}="{_attr(v, path)}"' for k, v in attrs)
+        if not node.children:
+            lines.append(f"{pad}<{tag}{text}/>")
+            return
+        lines.append(f"{pad}<{tag}{text}>")
+        for i, child in enumerate(node.children, 1):
+            emit(child, f"{path}/{child_segment(child, i)}", depth + 1)
+        lines.append(f"{pad}</{tag}>")
+
+    used = set(ids.values()) | {n.id for _, n in walk(tree.root) if n.id is not None}
+    used |= {n.type for _, n in walk(tree.root) if not n.is_leaf}
+    main = main_tree_id(tree, used)
+    lines.append('<?xml version="1.0" encoding="UTF-8"?>')
+    lines.append(f'<root BTCPP_format="4" main_tree_to_execute="{_attr(main, "root")}">')
+    lines.append(f'  <BehaviorTree ID="{_attr(main, "root")}">')
+    emit(tree.root, "root", 2)
+    lines.append("  </BehaviorTree>")
+    order = {ACTION: 0, CONDITION: 1, "Control": 2, "Decorator": 3}
+    if models:
+        lines.append("  <TreeNodesModel>")
+        for ident, model in sorted(models.items(), key=lambda kv: (order[kv[1].kind], kv[0])):
+            head = f'    <{model.kind} ID="{_attr(ident, "TreeNodesModel")}"'
+            if not model.ports:
+                lines.append(head + "/>")
+                continue
+            lines.append(head + ">")
+            for port in sorted(model.ports):
+                lines.append(f'      <input_port name="{_attr(port, "TreeNodesModel")}"/>')
+            lines.append(f"    </{model.kind}>")
+        lines.append("  </TreeNodesModel>")
+    else:
+        lines.append("  <TreeNodesModel/>")
+    lines.append("</root>")
+    return "\n".join(lines) + "\n"

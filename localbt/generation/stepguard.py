@@ -1,0 +1,93 @@
+"""Refusing bad steps while the answer is decoded: repeats, source copies, off-target steps.
+
+Why: greedy tiny models loop ("Install the projector on the wall" eight times) and copy the
+source task's steps word for word. Penalties either do nothing (0.2) or break words (1.0), and a
+grammar that bans the source's steps is slow and cannot know the answer's own earlier steps. A
+guard sees each step as soon as its line is finished; when it refuses the step, the decoder rolls
+the model back to the start of that step, forbids the first token it chose there, and decodes
+again, so the greedy answer continues with the next-best way to start the step. Everything stays
+deterministic (the same refusals happen in the same places on every run).
+
+The decoder side (``localbt.llm.fastdecode``, going back with ``localbt.llm.rollback``) knows
+nothing of Phase-Step: it asks the guard where a step begins (``checkpoint``) and whether a
+finished line may stay (``refuse``). Steps are compared with ``localbt.text``'s rules only.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from localbt.encoder import Encoder
+from localbt.text import COPY_THRESHOLD, step_similarity
+
+#: Where a step's text begins: right after the grammar's "Step N." (the space before the first
+#: word is usually part of the word's token).
+_CHECKPOINT_RE = re.compile(r"(?:^|\n)Step \d+\. ?$")
+_STEP_LINE_RE = re.compile(r"^Step \d+\. (?P<text>.+?)[;.]$")
+
+
+@dataclass
+class StepGuard:
+    """Refuses a just-finished step that repeats an earlier step of the same answer, copies a
+    step of ``source_steps``, or (with ``off_target``) is closer to the source task than to the
+    target. ``retries`` bounds the refusals at one step: after that the step is kept (the
+    answer must still finish), and ``drop_repeated_steps`` deals with it afterwards."""
+
+    source_steps: Sequence[str] = ()
+    threshold: float = COPY_THRESHOLD
+    retries: int = 3
+    check_repeats: bool = True
+    #: ``off_target(step) -> True`` when the step belongs to the source task, not the target.
+    off_target: Callable[[str], bool] | None = None
+    refused: list[str] = field(default_factory=list)
+
+    def checkpoint(self, text: str) -> bool:
+        """True when ``text`` (the answer so far) ends where a step's own text begins."""
+        return _CHECKPOINT_RE.search(text) is not None
+
+    def refuse(self, text: str) -> bool:
+        """``text`` ends with a newline; True when its last line is a step that must go."""
+        lines = text.rstrip("\n").split("\n")
+        m = _STEP_LINE_RE.match(lines[-1].strip())
+        if m is None:
+            return False
+        step = m.group("text").strip()
+        earlier = [e.group("text").strip() for e in map(_STEP_LINE_RE.match, lines[:-1]) if e]
+        why = self.reason(step, earlier)
+        if why:
+            self.refused.append(f"{step} ({why})")
+        return why is not None
+
+    def reason(self, step: str, earlier: Sequence[str]) -> str | None:
+        """Why ``step`` is refused after ``earlier`` steps, or None when it may stay."""
+        if self.check_repeats and any(step_similarity(step, e) >= self.threshold for e in earlier):
+            return "repeats an earlier step"
+        if any(step_similarity(step, s) >= self.threshold for s in self.source_steps):
+            return "copies a source step"
+        if self.off_target is not None and self.off_target(step):
+            return "closer to the source task than to the target"
+        return None
+
+
+def affinity_judge(
+    target: str, source_task: str, encoder: Callable[[], Encoder]
+) -> Callable[[str], bool]:
+    """``judge(step) -> True`` when ``step``'s embedding is closer to ``source_task`` than to
+    ``target`` (the measure of ``localbt.evaluation.measures.target_affinity``, one step at a time).
+
+    ``encoder()`` gives the sentence encoder; it is called at the first judgement only, so a
+    decoder that never finishes a step (a scripted one) never loads it."""
+    anchors: list[Any] = []  # the encoder, then the target's and the source task's vectors
+
+    def judge(step: str) -> bool:
+        if not anchors:
+            enc = encoder()
+            anchors.extend([enc, *enc.encode([target, source_task])])
+        enc, t, s = anchors
+        v = enc.encode([step])[0]
+        return float(v @ s) >= float(v @ t)
+
+    return judge
