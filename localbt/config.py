@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from importlib import resources
 from pathlib import Path
 
 from localbt.errors import UsageError
@@ -10,10 +11,14 @@ from localbt.errors import UsageError
 #: Program version; also written into every batch manifest and index manifest.
 VERSION = "0.1.0"
 
-#: The repository root: the shipped ``kb/`` and ``models/`` are read from the checkout (the
-#: package is installed editable); ``$LOCALBT_KB`` and ``$LOCALBT_MODELS`` point elsewhere.
+#: The repository root when the package runs from a source checkout (site-packages otherwise).
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
+
+#: The shipped knowledge base and preset registry: ``kb/`` and ``models/`` at the repository's
+#: top level, mapped into the wheel as these data packages (pyproject.toml, ``package-dir``).
+KB_PACKAGE = "localbt.kb_data"
+PRESETS_PACKAGE = "localbt.presets_data"
 
 #: Decoding defaults (paper section 4.1: temperature 0, frequency penalty 0.2).
 DEFAULT_THREADS = 2
@@ -34,12 +39,31 @@ KB_ENV = "LOCALBT_KB"
 MODELS_ENV = "LOCALBT_MODELS"
 
 
+def shipped_dir(package: str, folder: str) -> Path:
+    """Where a shipped data folder is: the checkout's own ``folder`` when the package runs from a
+    source checkout (so a checkout on PYTHONPATH never reads another installation's copy), else
+    the installed package data, found with importlib.resources."""
+    checkout = REPO_DIR / folder
+    if (REPO_DIR / "pyproject.toml").is_file() and checkout.is_dir():
+        return checkout
+    try:
+        root = resources.files(package)
+    except ModuleNotFoundError:
+        return checkout  # reading it then fails with a message that names this folder
+    # A wheel installed into a folder gives a real path; a zipped install is not supported.
+    return Path(str(root))
+
+
 def default_kb_dir() -> Path:
-    return Path(os.environ.get(KB_ENV, REPO_DIR / "kb"))
+    """The KB folder: ``$LOCALBT_KB`` (``--kb`` wins over both), else the shipped one."""
+    raw = os.environ.get(KB_ENV)
+    return Path(raw) if raw else shipped_dir(KB_PACKAGE, "kb")
 
 
 def models_dir() -> Path:
-    return Path(os.environ.get(MODELS_ENV, REPO_DIR / "models"))
+    """The preset registry's folder and users' GGUF files: ``$LOCALBT_MODELS``, else shipped."""
+    raw = os.environ.get(MODELS_ENV)
+    return Path(raw) if raw else shipped_dir(PRESETS_PACKAGE, "models")
 
 
 def cache_dir() -> Path:

@@ -18,14 +18,23 @@ settings.register_profile(
 settings.load_profile("localbt")
 
 REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-BTGENBOT = SHARED / "data" / "btgenbot" / "bt_dataset.json"
+BTGENBOT = REPO / "tests" / "data" / "btgenbot" / "bt_dataset.json"
+
+#: Fixtures that load the sentence encoder (torch): a test using one, even through another
+#: fixture, gets the ``encoder`` marker, so that ``make test-fast`` skips it without each test
+#: having to be marked by hand.
+ENCODER_FIXTURES = frozenset({"encoder"})
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if ENCODER_FIXTURES & set(getattr(item, "fixturenames", ())):
+            item.add_marker(pytest.mark.encoder)
 
 
 @pytest.fixture(scope="session")
 def btgenbot_path() -> Path:
-    """The real BTGenBot data set, which the repository does not ship: read from beside the
-    checkout, where CI puts it too."""
+    """The real BTGenBot data set, vendored with its MIT licence in tests/data/btgenbot/."""
     if not BTGENBOT.is_file():
         pytest.fail(f"{BTGENBOT} is missing: the BTGenBot tests read the real data set from there")
     return BTGENBOT

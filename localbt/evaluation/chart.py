@@ -9,6 +9,7 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+from localbt.errors import UsageError
 from localbt.evaluation.paper import PAPER_MODELS, PAPER_TABLE4
 from localbt.evaluation.results import EvalReport
 from localbt.files import atomic_write_bytes
@@ -19,7 +20,12 @@ CHART_MEASURES = ("source_copy_rate", "duplicate_step_rate", "target_affinity", 
 
 def write_chart(report: EvalReport, path: str | Path) -> Path:
     """A PNG: avg. R per prompt (paper models and ours), and our quality rates per prompt."""
-    import matplotlib
+    try:
+        import matplotlib
+    except ImportError as exc:
+        raise UsageError(
+            f"the evaluation chart needs matplotlib ({exc}): pip install 'localbt[eval]'"
+        ) from None
 
     matplotlib.use("Agg")
     from matplotlib.figure import Figure

@@ -30,7 +30,10 @@ def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> Tick
     try:
         import behaviortreepy as bt
     except ImportError as exc:  # pragma: no cover - the test extra installs it
-        raise ExportError(f"BehaviorTree.CPP bindings (behaviortreepy) missing: {exc}") from None
+        raise ExportError(
+            f"BehaviorTree.CPP bindings (behaviortreepy) missing: {exc};"
+            " pip install 'localbt[btcpp]'"
+        ) from None
 
     ready = TaskTree(task=tree.task, root=tick_ready(tree.root, limits.loop_limit))
     xml = to_xml(ready, portable=True)

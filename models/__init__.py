@@ -1,0 +1,1 @@
+"""The preset registry, as package data (``localbt.presets_data`` in the wheel)."""
