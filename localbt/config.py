@@ -54,6 +54,14 @@ def shipped_dir(package: str, folder: str) -> Path:
     return Path(str(root))
 
 
+def in_installed_package(folder: str | Path) -> bool:
+    """True for a folder inside an installed package (a wheel's data, not a checkout), which
+    localbt must not write: site-packages may be read-only and is replaced on upgrade."""
+    if (REPO_DIR / "pyproject.toml").is_file():
+        return False
+    return Path(folder).resolve().is_relative_to(PACKAGE_DIR)
+
+
 def default_kb_dir() -> Path:
     """The KB folder: ``$LOCALBT_KB`` (``--kb`` wins over both), else the shipped one."""
     raw = os.environ.get(KB_ENV)

@@ -87,9 +87,8 @@ def parse_task(text: str) -> TaskSpec:
                 raise UsageError(f"task {cleaned!r}: {v!r} is not a verb (letters only)")
         rest = rest[: m.start()]
     phases: int | None = None
-    m = None
-    for m in _PHASES_RE.finditer(rest):
-        pass
+    matches = list(_PHASES_RE.finditer(rest))
+    m = matches[-1] if matches else None  # the last "in N phases" counts
     if m is not None:
         phases = _phase_count(m.group("n"), cleaned)
         rest = rest[: m.start()] + rest[m.end():]

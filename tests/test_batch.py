@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 
 from localbt.batch import runner as batch
-from localbt.errors import DecodeError, UsageError
 from localbt.batch.jobs import Job, read_jobs
+from localbt.errors import DecodeError, UsageError
 from localbt.llm.base import CallRecord
 from localbt.tree import SourceRef, TaskTree, three_layer
 

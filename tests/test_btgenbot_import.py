@@ -20,7 +20,6 @@ from localbt.formats.btcpp_write import to_xml
 from localbt.formats.ticking import tick
 from localbt.tree import TaskTree, walk
 
-
 Imported = tuple[list[dict[str, str]], dict[int, TaskTree], dict[int, str]]
 
 

@@ -13,8 +13,8 @@ import pytest
 from btcpp_helpers import load_in_btcpp
 
 from localbt.cli import main
-from localbt.formats.treejson import loads, write_tree
 from localbt.formats.phasestep import parse
+from localbt.formats.treejson import loads, write_tree
 from localbt.tree import TaskTree, action, condition, fallback, sequence
 
 REPO = Path(__file__).resolve().parents[1]

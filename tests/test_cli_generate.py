@@ -18,7 +18,9 @@ ANSWER = (
 
 
 @pytest.fixture()
-def fake(monkeypatch: pytest.MonkeyPatch) -> FakeDecoder:
+def fake(monkeypatch: pytest.MonkeyPatch, encoder) -> FakeDecoder:  # type: ignore[no-untyped-def]
+    """A scripted decoder; retrieval runs for real, so the tests using it load the encoder
+    (and get the ``encoder`` marker from conftest)."""
     decoder = FakeDecoder(lambda prompt: ANSWER, model_id="fake-model")
     seen: list[tuple] = []
 

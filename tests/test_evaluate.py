@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from localbt.errors import FormatError, UsageError
-from localbt.evaluation import report, runner, tasks as evaltasks
+from localbt.evaluation import report, runner
+from localbt.evaluation import tasks as evaltasks
 from localbt.evaluation.freetext import parse_free_text
 from localbt.evaluation.measures import phase_action_counts, structure_ratio
 from localbt.generation.selection import same_task
@@ -130,7 +131,7 @@ def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None
     assert data["paper"]["table4"]["ps-desktop"]["text-davinci-003"]["R"] == 0.93
     png = written["chart"].read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
-    calls = [json.loads(l) for l in written["calls"].read_text().splitlines()]
+    calls = [json.loads(line) for line in written["calls"].read_text().splitlines()]
     assert len(calls) == 12 and {c["eval_prompt"] for c in calls} == set(rows)
     assert (tmp_path / "out" / "trees" / "fake-model" / "auto" / "01-desk-assembly.json").is_file()
     # Same report, same bytes (chart included).

@@ -8,11 +8,11 @@ import itertools
 
 import pytest
 
-from localbt.construction.capabilities import RobotProfile
 from localbt.config import DEFAULT_VERBS
+from localbt.construction.capabilities import RobotProfile
 from localbt.construction.construct import construct
-from localbt.errors import UsageError
 from localbt.construction.expansion import EXPANDED, KEPT, PRIMITIVE, VERBS, normalize
+from localbt.errors import UsageError
 from localbt.llm.fake import FakeDecoder
 from localbt.tree import ACTION, SEQUENCE, TaskTree, three_layer, validate, walk
 

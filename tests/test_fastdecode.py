@@ -13,8 +13,8 @@ from typing import Any
 import pytest
 
 from localbt.generation.grammar import GrammarSpec, build_gbnf
-from localbt.kb.store import load_kb
 from localbt.generation.prompts import expansion_target, phase_step_prompt
+from localbt.kb.store import load_kb
 
 pytestmark = pytest.mark.model
 

@@ -5,16 +5,22 @@ from __future__ import annotations
 import json
 
 import pytest
+from paper_trees import WHEEL
 
 from localbt.errors import DecodeError
-from localbt.generation.fragment import GenerationSettings, decode_phases, generate_fragment, read_answer, spec_for
+from localbt.generation.fragment import (
+    GenerationSettings,
+    decode_phases,
+    generate_fragment,
+    read_answer,
+    spec_for,
+)
 from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
+from localbt.generation.prompts import CHAT_INSTRUCTION
 from localbt.llm import FakeDecoder
 from localbt.llm.base import grammar_sha256
-from localbt.generation.prompts import CHAT_INSTRUCTION
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
-from paper_trees import WHEEL
 
 ANSWER = (
     "Phase 1.\nStep 1. Place the case on the table;\nStep 2. Open the case.\n"

@@ -15,7 +15,6 @@ import pytest
 from localbt.errors import UsageError
 from localbt.generation.grammar import GrammarSpec, build_gbnf, max_chars, max_tokens
 
-
 _TOKEN = re.compile(r'\s*("(?:[^"\\]|\\.)*"|\[[^\]]*\]|\{\d+,\d+\}|[()|?]|[a-zA-Z0-9_]+)')
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from localbt.evaluation.calibration import best_threshold, calibrate, folds, score
+from localbt.config import DEFAULT_VERBS
 from localbt.construction.capabilities import (
     DEFAULT_ENCODING,
     DEFAULT_THRESHOLD,
@@ -16,9 +16,9 @@ from localbt.construction.capabilities import (
     load_profile,
     parse_verbs,
 )
-from localbt.config import DEFAULT_VERBS
-from localbt.errors import FormatError, UsageError
 from localbt.construction.grounding import angular_similarity, ground_step, labeled_verbs, lemma
+from localbt.errors import FormatError, UsageError
+from localbt.evaluation.calibration import best_threshold, calibrate, folds, score
 
 DATA = Path(__file__).parent / "data" / "ground_steps.tsv"
 HELDOUT = Path(__file__).parent / "data" / "ground_steps_heldout.tsv"

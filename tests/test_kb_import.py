@@ -10,7 +10,7 @@ import pytest
 from localbt.errors import KBError
 from localbt.kb.importer import import_paths, import_xml, slugify, summarize_phases
 from localbt.kb.store import load_kb, save_entry
-from localbt.tree import action, condition, is_three_layer, phases_of, sequence, Node, validate
+from localbt.tree import Node, action, condition, is_three_layer, phases_of, sequence, validate
 
 
 def _btgenbot(path: Path, n: int) -> list[dict]:

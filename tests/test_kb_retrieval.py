@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from localbt.config import REPO_DIR
-from localbt.kb.embedding import humanize, tokenize, weights_for, SHORT, LONG
+from localbt.kb.embedding import LONG, SHORT, humanize, tokenize, weights_for
 from localbt.kb.retrieve import Retriever, get_retriever, retrieval_text
 from localbt.kb.store import load_kb
 from localbt.taskspec import parse_task

@@ -12,7 +12,7 @@ import pytest
 from localbt.config import REPO_DIR
 from localbt.errors import KBError
 from localbt.kb.store import load_kb, parse_entry, save_entry
-from localbt.tree import phases_of, three_layer, TaskTree
+from localbt.tree import TaskTree, phases_of, three_layer
 
 KB_DIR = REPO_DIR / "kb"
 

@@ -11,12 +11,18 @@ import itertools
 import re
 
 import pytest
+from paper_trees import WHEEL
 
-from localbt.generation.fragment import GenerationSettings, decode_answer, generate_fragment, read_answer, spec_for
+from localbt.generation.fragment import (
+    GenerationSettings,
+    decode_answer,
+    generate_fragment,
+    read_answer,
+    spec_for,
+)
 from localbt.generation.grammar import GrammarSpec, build_gbnf
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
-from paper_trees import WHEEL
 
 pytestmark = pytest.mark.model
 

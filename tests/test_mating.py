@@ -18,7 +18,8 @@ KAPPA_FLOOR = 0.85
 
 
 def _labelled() -> list[tuple[str, int]]:
-    lines = [l for l in LABELS.read_text(encoding="utf-8").splitlines() if not l.startswith("#")]
+    text = LABELS.read_text(encoding="utf-8")
+    lines = [line for line in text.splitlines() if not line.startswith("#")]
     rows = list(csv.DictReader(lines, delimiter="\t"))
     return [(r["step"], int(r["label"])) for r in rows]
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from localbt.evaluation import checks, measures as metrics
+from localbt.evaluation import checks
+from localbt.evaluation import measures as metrics
 from localbt.tree import TaskTree, action, condition, fallback, sequence, three_layer
 
 REPO = Path(__file__).resolve().parents[1]

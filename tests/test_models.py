@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from localbt import config
-from localbt.llm import presets as models
 from localbt.errors import ModelError
+from localbt.llm import presets as models
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from paper_trees import WHEEL
+
 from localbt.generation.prompts import (
     CHAT_INSTRUCTION,
     expansion_target,
@@ -11,9 +13,7 @@ from localbt.generation.prompts import (
     source_phases,
     verb_restricted_target,
 )
-from localbt.tree import action, fallback, condition, sequence
-from paper_trees import WHEEL
-
+from localbt.tree import action, condition, fallback, sequence
 
 TABLE3 = """Source Task: Wheel assembly
 Procedures:

@@ -5,7 +5,13 @@ from __future__ import annotations
 import pytest
 
 from localbt.errors import UsageError
-from localbt.generation.selection import Candidate, Weights, best_of, same_task_first, score_candidate
+from localbt.generation.selection import (
+    Candidate,
+    Weights,
+    best_of,
+    same_task_first,
+    score_candidate,
+)
 from localbt.tree import TaskTree, three_layer
 
 WHEEL = TaskTree("Wheel assembly", three_layer("Wheel assembly", [

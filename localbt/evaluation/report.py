@@ -195,7 +195,7 @@ def write_outputs(report: EvalReport, out: str | Path) -> dict[str, Path]:
         "chart": write_chart(report, base / "chart.png"),
     }
     lines = [json.dumps(c, sort_keys=True) for r in report.results for c in r.calls]
-    written["calls"] = atomic_write_text(base / "calls.jsonl", "".join(l + "\n" for l in lines))
+    written["calls"] = atomic_write_text(base / "calls.jsonl", "".join(line + "\n" for line in lines))
     for r in report.results:
         if r.tree is not None:
             path = base / "trees" / _safe(r.model) / r.prompt / f"{r.task_id}.json"

@@ -19,12 +19,11 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from localbt.config import default_kb_dir
+from localbt.config import KB_ENV, default_kb_dir, in_installed_package
 from localbt.errors import KBError, LocalBTError
 from localbt.files import atomic_write_text
 from localbt.formats import treejson
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
-
 
 #: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
 ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
@@ -206,6 +205,11 @@ def save_entry(folder: str | Path, tree: TaskTree, *, overwrite: bool = False) -
     """Write ``tree`` as ``<folder>/<id>.json`` atomically, after checking it loads back."""
     if not tree.id:
         raise KBError(f"entry for task {tree.task!r} has no id")
+    if in_installed_package(folder):
+        raise KBError(
+            f"{folder} is the knowledge base shipped inside the installed package: write to a"
+            f" folder of your own with --kb DIR or ${KB_ENV}"
+        )
     target = Path(folder) / f"{tree.id}.json"
     if target.exists() and not overwrite:
         raise KBError(f"{target}: entry {tree.id!r} already exists (use --force to replace it)")
