@@ -39,6 +39,9 @@ DEFAULT_EXPAND = "verbs"
 EXPANSION_STEPS = (2, 4)
 #: How many retrieved sources are tried per task (best-of-k; docs/evaluation.md).
 DEFAULT_BEST_OF = 3
+#: Best-of-k decodes only the sources retrieved within this cosine margin of the first one: a
+#: source far below it is a different task, whose adaptation the small model invents.
+SOURCE_MARGIN = 0.15
 #: Scores are rounded before they are written, so that tree files do not carry float noise.
 SCORE_DIGITS = 4
 #: With ``holdout``, retrieval looks this many entries deeper, so that leaving out the task's own
@@ -65,6 +68,16 @@ class FragmentResult:
     source: TaskTree
     calls: list[CallRecord] = field(default_factory=list)
     candidates: list[dict[str, Any]] = field(default_factory=list)
+
+
+def close_sources(
+    sources: list[tuple[TaskTree, float | None]], margin: float = SOURCE_MARGIN
+) -> list[tuple[TaskTree, float | None]]:
+    """The retrieved sources worth a candidate: those within ``margin`` of the best score."""
+    if len(sources) < 2 or sources[0][1] is None:
+        return sources
+    best = sources[0][1]
+    return [pair for pair in sources if pair[1] is not None and pair[1] >= best - margin]
 
 
 class Pipeline:
@@ -222,11 +235,11 @@ class Pipeline:
         ranked = self._retriever().search(spec.core, depth, normalize=False)
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
         if not self.holdout:
-            return same_task_first(found, spec.text)
+            return close_sources(same_task_first(found, spec.text))
         others = [pair for pair in found if not same_task(pair[0].task, spec.text)]
         if not others:
             raise KBError(f"holdout: no KB entry other than {spec.text!r} in the top {depth}")
-        return others[: self.best_of]
+        return close_sources(others[: self.best_of])
 
     def _best_fragment(
         self, spec: TaskSpec, source: str | None, phases: int | None

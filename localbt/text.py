@@ -10,8 +10,11 @@ from :func:`slug`.
 from __future__ import annotations
 
 import difflib
+import functools
 import re
 import unicodedata
+from dataclasses import dataclass
+from importlib import resources
 
 #: Normalized word-sequence similarity at or above which two steps are "nearly word for word".
 COPY_THRESHOLD = 0.8
@@ -97,3 +100,80 @@ def slug(
         if sep:
             out = out.strip(sep)
     return out or empty
+
+
+@functools.lru_cache(maxsize=1)
+def imperative_verbs() -> frozenset[str]:
+    """Words a procedure step may start with (``localbt/data/imperative_verbs.txt``): the
+    knowledge base's check that every step is an imperative sentence."""
+    text = resources.files("localbt").joinpath("data/imperative_verbs.txt").read_text("utf-8")
+    return frozenset(w.strip() for w in text.splitlines() if w.strip() and not w.startswith("#"))
+
+
+#: Words that end a step's object and start where it goes ("Attach the fan TO the board").
+PREPOSITIONS = frozenset(
+    "to on onto in into at from with under over above below behind inside beside between"
+    " through off against along around near by for".split()
+)
+#: Words of a task that name the kind of work, not its subject ("Wheel ASSEMBLY", "MAKE toast").
+GENERIC_TASK_WORDS = frozenset(
+    "assembly assembling installation installing replacement replacing repair repairing making"
+    " cleaning preparation preparing setup loading unloading packing handling maintenance task"
+    " and or of for with in on the a an new old".split()
+)
+
+
+@dataclass(frozen=True)
+class StepParts:
+    """A step read as verb, object and where it goes, for near-repeat checks without a model."""
+
+    verb: str
+    object: tuple[str, ...]
+    complement: tuple[str, ...]
+
+
+def step_parts(step: str) -> StepParts:
+    """``"Attach the legs to the birdhouse"`` -> verb ``attach``, object ``(leg,)``, complement
+    ``("to", "birdhouse")``: the first word is the verb, the object runs to the first
+    preposition, articles and plural ``s`` dropped (so "the legs" ~ "leg")."""
+    words = _WORD.findall(step.lower())
+    if not words:
+        return StepParts("", (), ())
+    verb, rest = words[0], words[1:]
+    cut = next((i for i, w in enumerate(rest) if w in PREPOSITIONS), len(rest))
+    obj = tuple(drop_plural_s(w) for w in rest[:cut] if w not in ARTICLES)
+    comp = tuple(drop_plural_s(w) for w in rest[cut:] if w not in ARTICLES)
+    return StepParts(verb, obj, comp)
+
+
+def near_repeat(a: str, b: str, *, threshold: float = COPY_THRESHOLD) -> bool:
+    """True when ``a`` says again what ``b`` said: nearly word for word, the same verb on the
+    same object (one of them without a place: "Tighten the bolts" ~ "Tighten the bolts with a
+    wrench"), or another verb for the same object going to the same place ("Attach the legs to
+    the birdhouse" ~ "Screw the legs to the birdhouse"). "Pick the cup" and "Place the cup on
+    the tray", or "Place the cup under the spout" and "Place the cup on the tray", are not."""
+    if step_similarity(a, b) >= threshold:
+        return True
+    pa, pb = step_parts(a), step_parts(b)
+    if not pa.object or pa.object != pb.object:
+        return False
+    if pa.verb == pb.verb:
+        return not pa.complement or not pb.complement or pa.complement == pb.complement
+    return bool(pa.complement) and pa.complement == pb.complement
+
+
+def subject_words(task: str) -> frozenset[str]:
+    """The words of a task's core that name what it works on ("Wheel assembly" -> {wheel}):
+    verbs and words for the kind of work left out, plural ``s`` dropped."""
+    words = _WORD.findall(task.lower())
+    verbs = imperative_verbs()
+    return frozenset(
+        drop_plural_s(w)
+        for w in words
+        if w not in GENERIC_TASK_WORDS and w not in PREPOSITIONS and w not in verbs and not w.isdigit()
+    )
+
+
+def step_words(step: str) -> frozenset[str]:
+    """The lowercase words of a step, plural ``s`` dropped (to test for a subject's words)."""
+    return frozenset(drop_plural_s(w) for w in _WORD.findall(step.lower()))

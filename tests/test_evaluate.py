@@ -199,9 +199,11 @@ def test_eval_runs_what_the_pipeline_runs(encoder) -> None:  # type: ignore[no-u
     assert fixed.tree is not None and fixed.tree.source is not None
     assert fixed.tree.source.id == "wheel-assembly"
 
+    # Two sources of this target lie within the pipeline's margin: the second one's decode fails.
+    close = evaltasks.parse_tasks("cleaning\tClean the kitchen table\n")[0]
     answers = iter([_answer, lambda p: "not a Phase-Step answer\n", _answer])
     flaky = FakeDecoder(lambda p: next(answers)(p), model_id="flaky")
-    failed = runner.evaluate_one(flaky, item, "auto-k3", ctx)
+    failed = runner.evaluate_one(flaky, close, "auto-k3", ctx)
     assert not failed.parse_ok and failed.tree is None and "Phase-Step" in (failed.error or "")
     assert len(failed.calls) == 2  # no further candidate after the failed one
 

@@ -1,12 +1,13 @@
-"""The best-of-k scorer prefers on-target, non-copying, non-repeating, balanced candidates."""
+"""The best-of-k scorer chooses by content: retrieval, agreement, the target's own words."""
 
 from __future__ import annotations
 
 import pytest
 
 from localbt.errors import UsageError
-from localbt.generation.selection import Candidate, Weights, best_of, same_task_first, score_candidate
-from localbt.tree import TaskTree, three_layer
+from localbt.evaluation.measures import near_repeat_rate
+from localbt.generation.selection import Candidate, best_of, same_task_first, score_candidate
+from localbt.tree import SourceRef, TaskTree, three_layer
 
 WHEEL = TaskTree("Wheel assembly", three_layer("Wheel assembly", [
     ["Put car at a conveyor", "Lift the car"],
@@ -14,45 +15,49 @@ WHEEL = TaskTree("Wheel assembly", three_layer("Wheel assembly", [
     ["Insert screws", "Fasten screws", "Leave the conveyor"]]), id="wheel-assembly")
 
 
-def _tree(phases: list[list[str]]) -> TaskTree:
-    return TaskTree("Desk assembly", three_layer("Desk assembly", phases))
+def _tree(phases: list[list[str]], score: float = 0.5, task: str = "Desk assembly") -> TaskTree:
+    return TaskTree(task, three_layer(task, phases), SourceRef("src", "Source", score))
 
 
 GOOD = _tree([["Pick the desk leg", "Attach the leg to the desk top"],
               ["Pick the drawer", "Slide the drawer into the desk frame"]])
-COPY = _tree([["Put car at a conveyor", "Lift the car"], ["Pick the wheel", "Insert screws"]])
-REPEAT = _tree([["Pick the desk leg", "Pick the desk leg"], ["Pick the desk leg", "Pick the desk leg"]])
+OFF = _tree([["Put car at a conveyor", "Lift the car"], ["Pick the wheel", "Insert screws"]])
+PARAPHRASE = _tree([["Attach the legs to the desk", "Screw the legs to the desk"],
+                    ["Fasten the legs to the desk", "Secure the legs to the desk"]])
 
 
-@pytest.mark.encoder
-def test_scores_order_good_over_copy_and_repeat(encoder) -> None:  # type: ignore[no-untyped-def]
-    good = score_candidate(GOOD, WHEEL, task="Desk assembly", encoder=encoder)
-    copy = score_candidate(COPY, WHEEL, task="Desk assembly", encoder=encoder)
-    rep = score_candidate(REPEAT, WHEEL, task="Desk assembly", encoder=encoder)
-    assert good.total > copy.total and good.total > rep.total
-    assert copy.source_copy_rate == 1.0 and rep.duplicate_step_rate == 0.75
-    assert good.structure_ratio == 1.0 and good.n_total == 4
-    ranked = best_of([Candidate(COPY, WHEEL, 0), Candidate(REPEAT, WHEEL, 1),
-                      Candidate(GOOD, WHEEL, 2)], task="Desk assembly", encoder=encoder)
-    assert ranked.best.tree is GOOD and ranked.index == 2 and len(ranked.scores) == 3
+def test_names_of_the_target_and_no_paraphrases_win() -> None:
+    ranked = best_of([Candidate(OFF, WHEEL, 0), Candidate(PARAPHRASE, WHEEL, 1),
+                      Candidate(GOOD, WHEEL, 2)], task="Desk assembly")
+    assert ranked.best.tree is GOOD and len(ranked.scores) == 3
+    off, para, good = ranked.scores
+    assert off.target_words == 0.0 and good.target_words == 1.0
+    assert para.near_repeat_rate == 0.75 and good.near_repeat_rate == 0.0
 
 
-@pytest.mark.encoder
-def test_ties_go_to_the_better_retrieved_source(encoder) -> None:  # type: ignore[no-untyped-def]
-    ranked = best_of([Candidate(GOOD, WHEEL, 1), Candidate(GOOD, WHEEL, 0)],
-                     task="Desk assembly", encoder=encoder)
-    assert ranked.index == 1
+def test_retrieval_keeps_its_lead_between_equal_contents() -> None:
+    close = _tree(GOOD_PHASES := [["Pick the desk leg", "Attach the leg to the desk top"],
+                                  ["Pick the drawer", "Slide the drawer into the desk frame"]], 0.9)
+    far = _tree(GOOD_PHASES, 0.4)
+    ranked = best_of([Candidate(far, None, 1), Candidate(close, None, 0)], task="Desk assembly")
+    assert ranked.best.tree is close
 
 
-@pytest.mark.encoder
-def test_phase_count_counts(encoder) -> None:  # type: ignore[no-untyped-def]
-    w = Weights(phases=5.0)
-    two = score_candidate(GOOD, WHEEL, task="Desk assembly in 3 phases", phases=3,
-                          encoder=encoder, weights=w)
-    assert two.phase_ok is False
-    ok = score_candidate(GOOD, WHEEL, task="Desk assembly in 2 phases", phases=2,
-                         encoder=encoder, weights=w)
-    assert ok.phase_ok is True and ok.total > two.total
+def test_agreement_between_candidates_counts() -> None:
+    a = _tree([["Boil the water", "Put the tea bag in the cup"], ["Pour the water into the cup", "Serve the tea"]],
+              task="Make tea")
+    b = _tree([["Boil water in the kettle", "Put a tea bag in a cup"], ["Pour the hot water into the cup", "Remove the tea bag"]],
+              task="Make tea")
+    c = _tree([["Spread butter on the bread", "Add the cheese"], ["Cover with the second slice", "Cut the tea"]],
+              task="Make tea")
+    scores = [score_candidate(t, task="Make tea", others=[o for o in (a, b, c) if o is not t]) for t in (a, b, c)]
+    assert scores[2].agreement < min(scores[0].agreement, scores[1].agreement)
+
+
+def test_phase_count_counts() -> None:
+    wrong = score_candidate(GOOD, task="Desk assembly in 3 phases", phases=3)
+    right = score_candidate(GOOD, task="Desk assembly in 2 phases", phases=2)
+    assert wrong.phase_ok is False and right.phase_ok is True and right.total > wrong.total
 
 
 def test_best_of_nothing_is_refused() -> None:
@@ -67,10 +72,7 @@ def test_the_kb_tree_of_the_very_task_is_the_only_source() -> None:
     assert same_task_first(found, "Chair assembly") == found
 
 
-@pytest.mark.encoder
-def test_copying_the_very_task_scores_as_on_target(encoder) -> None:  # type: ignore[no-untyped-def]
-    desk = TaskTree("Desk assembly", GOOD.root, id="desk-assembly")
-    own = score_candidate(GOOD, desk, task="Desk assembly", encoder=encoder)
-    assert own.source_copy_rate == 0.0 and own.target_affinity is None
-    other = score_candidate(GOOD, WHEEL, task="Desk assembly", encoder=encoder)
-    assert own.total >= other.total
+def test_near_repeat_rate_counts_meaning_not_only_words() -> None:
+    assert near_repeat_rate(["Tighten the bolts", "Tighten the bolts with a wrench"]) == 0.5
+    assert near_repeat_rate(["Loosen the lug nuts", "Lift the car", "Tighten the lug nuts"]) == 0.0
+    assert near_repeat_rate([]) == 0.0

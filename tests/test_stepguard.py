@@ -42,10 +42,17 @@ def test_repeats_can_be_allowed_and_off_target_steps_refused() -> None:
 
 def test_settings_decide_the_guard() -> None:
     off = GenerationSettings(refuse_repeats=False, refuse_source_copies=False,
-                             refuse_off_target=False)
+                             refuse_off_target=False, refuse_source_subject=False)
     assert step_guard(WHEEL, "Desktop assembly", off) is None
+    # By default a close source's steps are welcome; its own subject ("wheel") is not.
     g = step_guard(WHEEL, "Desktop assembly", GenerationSettings())
-    assert g is not None and "Align wheel with wheel hub" in g.source_steps
+    assert g is not None and not g.source_steps and g.off_target is None
+    assert g.foreign_words == {"wheel"}
+    assert g.reason("Pick the wheel", []) == "names the source task's subject"
+    assert g.reason("Pick the desktop case", []) is None
+    assert step_guard(WHEEL, "Bicycle wheel assembly", GenerationSettings()).foreign_words == set()  # type: ignore[union-attr]
+    copies = step_guard(WHEEL, "Desktop assembly", GenerationSettings(refuse_source_copies=True))
+    assert copies is not None and "Align wheel with wheel hub" in copies.source_steps
     # Copying is right when the source's task is the target itself.
     same = step_guard(WHEEL, "Wheel assembly in 3 phases", GenerationSettings())
     assert same is not None and not same.source_steps
@@ -68,6 +75,14 @@ def test_the_off_target_judge_uses_the_encoder(encoder) -> None:  # type: ignore
 
 
 def test_the_very_task_gets_no_copy_or_off_target_refusal() -> None:
-    g = step_guard(WHEEL, "Wheel assembly", GenerationSettings())
-    assert g is not None and g.off_target is None and g.check_repeats
-    assert step_guard(WHEEL, "Desktop assembly", GenerationSettings()).off_target is not None  # type: ignore[union-attr]
+    on = GenerationSettings(refuse_off_target=True, refuse_source_copies=True)
+    g = step_guard(WHEEL, "Wheel assembly", on)
+    assert g is not None and g.off_target is None and g.check_repeats and not g.foreign_words
+    assert step_guard(WHEEL, "Desktop assembly", on).off_target is not None  # type: ignore[union-attr]
+
+
+def test_paraphrased_repeats_are_refused() -> None:
+    g = step_guard(WHEEL, "Birdhouse assembly", GenerationSettings())
+    assert g is not None
+    assert g.reason("Screw the legs to the birdhouse", ["Attach the legs to the birdhouse"])
+    assert g.reason("Place the roof on the birdhouse", ["Pick the roof"]) is None

@@ -10,6 +10,7 @@ from pathlib import Path
 import click
 
 from localbt.errors import UsageError
+from localbt.evaluation.concepts import concept_targets, read_concepts
 from localbt.evaluation.report import markdown, write_outputs
 from localbt.evaluation.results import TreeResult
 from localbt.evaluation.runner import Context, run_eval
@@ -76,6 +77,9 @@ def _settings(pairs: tuple[str, ...]) -> object | None:
               help="Jobs per model run a second time to check identical output.")
 @click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
               help="Generation setting, e.g. --set frequency_penalty=0.5 --set steps=3,3.")
+@click.option("--concepts", "concepts_file", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Reference concepts 'task<TAB>concept; ...' for concept coverage "
+              "(default: the shipped set); without --tasks its tasks are the targets.")
 @click.option("--holdout", is_flag=True,
               help="auto/auto-kN never pick a KB entry whose task is the target itself.")
 @click.option("--threads", type=click.IntRange(min=1), default=None, help="Decoder threads.")
@@ -89,20 +93,26 @@ def eval_cmd(
     sample: int | None,
     determinism: int,
     settings: tuple[str, ...],
+    concepts_file: Path | None,
     holdout: bool,
     threads: int | None,
     quiet: bool,
 ) -> None:
     """Reproduce the paper's ablation (Tables 4 and 5) and measure quality beyond it."""
 
-    tasks = read_tasks(tasks_file)
+    references = read_concepts(concepts_file)
+    if tasks_file is None and concepts_file is not None:
+        tasks = concept_targets(references)
+    else:
+        tasks = read_tasks(tasks_file)
     if limit is not None:
         tasks = tasks[:limit]
     if sample is not None:
         tasks = spread(tasks, sample)
     prompt_names = parse_prompts(prompts)
     names = [m.strip() for m in models.split(",") if m.strip()] if models else [None]
-    ctx = Context(settings=_settings(settings), holdout=holdout)
+    ctx = Context(settings=_settings(settings), holdout=holdout,
+                  concepts={ref.task.lower(): ref.concepts for ref in references})
     decoders = [presets.load_decoder(name, threads=threads) for name in names]
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -118,7 +128,8 @@ def eval_cmd(
         m = r.measures
         state = "ok" if r.parse_ok else f"FAILED ({r.error})"
         click.echo(
-            f"{r.model} {r.prompt} {r.task_id}: {state} R={m.get('R', 0) or 0:.2f} "
+            f"{r.model} {r.prompt} {r.task_id}: {state} coverage={m.get('concept_coverage')} "
+            f"R={m.get('R', 0) or 0:.2f} "
             f"N={m.get('N_total')} copy={m.get('source_copy_rate')} "
             f"dup={m.get('duplicate_step_rate')} {r.seconds:.1f}s",
             err=True,

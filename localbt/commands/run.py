@@ -34,7 +34,8 @@ def run(
     Per-job options in a .jsonl/.yaml file (source, phases, expand, verbs, model, profile)
     override the ones given here. The exit code is 1 when any job failed.
     """
-    from localbt.batch import jobs, runner as batch
+    from localbt.batch import jobs
+    from localbt.batch import runner as batch
     from localbt.config import force_offline
 
     force_offline()

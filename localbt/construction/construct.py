@@ -13,9 +13,9 @@ from collections import Counter
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+from localbt.config import DEFAULT_EXPAND_DEPTH
 from localbt.construction.capabilities import RobotProfile, default_profile
 from localbt.construction.conditions import is_guarded
-from localbt.config import DEFAULT_EXPAND_DEPTH
 from localbt.construction.expansion import Expander, StepReport
 from localbt.llm.base import Decoder
 from localbt.tree import ACTION, Node, TaskTree, child_segment, validate, walk

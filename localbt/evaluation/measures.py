@@ -33,7 +33,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from localbt.evaluation.mating import is_mating
-from localbt.text import COPY_THRESHOLD, normalize_step, step_similarity
+from localbt.text import COPY_THRESHOLD, near_repeat, normalize_step, step_similarity
 from localbt.tree import ACTION, CONDITION, Node, TaskTree, walk
 
 
@@ -152,3 +152,12 @@ def mean(values: Sequence[float | int | bool | None]) -> float | None:
     """Average of the non-``None`` values (``None`` when there are none)."""
     vals = [float(v) for v in values if v is not None]
     return sum(vals) / len(vals) if vals else None
+
+
+def near_repeat_rate(steps: Sequence[str]) -> float:
+    """Share of steps that say again what an earlier step said, word for word or by meaning
+    (``localbt.text.near_repeat``); 0 for no steps."""
+    if not steps:
+        return 0.0
+    hits = sum(1 for i, s in enumerate(steps) if any(near_repeat(s, e) for e in steps[:i]))
+    return hits / len(steps)

@@ -61,6 +61,10 @@ def summarize(
             "prompt": prompt,
             "trees": len(group),
             "parse_rate": len(ok) / len(group) if group else None,
+            # Content first: the share of the task's key actions and parts the trees contain,
+            # over the parsed trees of targets that have reference concepts.
+            "concept_coverage": avg("concept_coverage"),
+            "near_repeat_rate": avg("near_repeat_rate"),
             "R": avg("R"),
             "N_total": avg("N_total"),
             "N_mate": avg("N_mate", asm),
@@ -151,12 +155,14 @@ def markdown(report: EvalReport) -> str:
                              ("N_mate", "N_total"), ("N_mate", "N_total_assembly"),
                              asm_prompts, rows, models)
     out.append("### Beyond the paper\n")
-    out.append("| model | prompt | trees | parse | BT.CPP tick | R | source copy | duplicates | "
-               "target affinity | primitive | phase compliance | determinism | s/tree |")
-    out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    out.append("| model | prompt | concept coverage | near repeats | trees | parse | BT.CPP tick | R | "
+               "source copy | duplicates | target affinity | primitive | phase compliance | "
+               "determinism | s/tree |")
+    out.append("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in report.summary:
         out.append(
-            f"| {r['model']} | {r['prompt']} | {r['trees']} | {_fmt(r['parse_rate'])} | "
+            f"| {r['model']} | {r['prompt']} | {_fmt(r.get('concept_coverage'))} | "
+            f"{_fmt(r.get('near_repeat_rate'))} | {r['trees']} | {_fmt(r['parse_rate'])} | "
             f"{_fmt(r['tick_rate'])} | {_fmt(r['R'])} | {_fmt(r['source_copy_rate'])} | "
             f"{_fmt(r['duplicate_step_rate'])} | {_fmt(r['target_affinity'])} | "
             f"{_fmt(r['primitive_rate'])} | {_fmt(r['phase_compliance'])} | "

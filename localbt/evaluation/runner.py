@@ -36,6 +36,7 @@ from typing import Any
 from localbt.encoder import get_encoder
 from localbt.errors import LocalBTError
 from localbt.evaluation import checks, measures
+from localbt.evaluation.concepts import Concept, coverage
 from localbt.evaluation.freetext import parse_free_text
 from localbt.evaluation.report import summarize
 from localbt.evaluation.results import EvalReport, TreeResult
@@ -62,6 +63,9 @@ class Context:
     #: Leave out KB entries whose task is the target itself, so ``auto`` is measured on new
     #: targets rather than look-ups (the shipped KB covers many evaluation targets).
     holdout: bool = False
+    #: Reference concepts by lowercase task (``localbt.evaluation.concepts``): coverage is
+    #: measured for the targets listed there.
+    concepts: dict[str, tuple[Concept, ...]] = field(default_factory=dict)
     _pipelines: dict[tuple[int, int], Pipeline] = field(default_factory=dict)
 
     def pipeline(self, decoder: Any, best_of: int) -> Pipeline:
@@ -99,7 +103,10 @@ def measure(
 ) -> dict[str, Any]:
     """Every measure of one parsed tree (``None`` where a measure does not apply)."""
     phases = parse_task(task).phases
+    wanted = ctx.concepts.get(task.strip().lower())
     return {
+        "concept_coverage": None if wanted is None else coverage(tree, wanted),
+        "near_repeat_rate": measures.near_repeat_rate(measures.step_texts(tree)),
         "R": measures.structure_ratio(tree.root),
         "N_total": measures.n_total(tree.root),
         "N_mate": measures.n_mate(tree.root) if domain == "assembly" else None,

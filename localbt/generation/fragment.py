@@ -23,7 +23,7 @@ from localbt.generation.selection import same_task
 from localbt.generation.stepguard import StepGuard, affinity_judge
 from localbt.llm.base import FINISH_LENGTH, Completion, Decoder, Sampling
 from localbt.taskspec import TaskSpec, parse_task
-from localbt.text import ARTICLES, drop_plural_s
+from localbt.text import ARTICLES, drop_plural_s, subject_words
 from localbt.tree import SourceRef, TaskTree, three_layer
 
 _PHASE_RE = re.compile(r"^Phase\s+(\d+)\s*[.:]?$")
@@ -57,13 +57,19 @@ class GenerationSettings:
     ban_source_steps: bool = False
     #: Grammar refuses the source's own nouns that the target does not mention ("wheel", "hub").
     ban_source_words: bool = False
-    #: While decoding, send back a step that repeats an earlier step of the answer
-    #: (``localbt.generation.stepguard``): the model starts that step again with another first token.
+    #: While decoding, send back a step that repeats an earlier step of the answer, word for
+    #: word or by meaning (``localbt.text.near_repeat``; ``localbt.generation.stepguard``): the
+    #: model starts that step again with another first token.
     refuse_repeats: bool = True
-    #: ... or that copies a step of the source (not when the source's task is the target).
-    refuse_source_copies: bool = True
-    #: ... or whose embedding is closer to the source task than to the target.
-    refuse_off_target: bool = True
+    #: ... or that names the source task's own subject which the target lacks ("wheel" in a
+    #: desktop assembly adapted from a wheel assembly).
+    refuse_source_subject: bool = True
+    #: ... or that copies a step of the source. Off by default: a close source's steps are
+    #: welcome where they fit the target (a correct procedure copied is still correct).
+    refuse_source_copies: bool = False
+    #: ... or whose embedding is closer to the source task than to the target. Off by default:
+    #: it pushes the model away from a correct close source, into invention.
+    refuse_off_target: bool = False
     #: Refusals at one step before the step is kept anyway.
     guard_retries: int = 6
 
@@ -185,7 +191,12 @@ def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> S
     other_task = not same_task(source.task, target)
     copies = settings.refuse_source_copies and other_task
     off_target = settings.refuse_off_target and other_task
-    if not (settings.refuse_repeats or copies or off_target):
+    foreign = (
+        subject_words(parse_task(source.task).core) - subject_words(target)
+        if settings.refuse_source_subject and other_task
+        else frozenset()
+    )
+    if not (settings.refuse_repeats or copies or off_target or foreign):
         return None
     judge = None
     if off_target:
@@ -195,6 +206,7 @@ def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> S
         source_steps=steps,
         retries=settings.guard_retries,
         off_target=judge,
+        foreign_words=foreign,
         check_repeats=settings.refuse_repeats,
     )
 

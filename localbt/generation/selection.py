@@ -1,21 +1,19 @@
-"""Best-of-k: prompt with each of the top-k retrieved sources, keep the best answer.
+"""Best-of-k: prompt with each of the top-k retrieved sources, keep the answer with the right content.
 
-Tiny models copy their source or repeat themselves; which source makes them do it least differs
-from task to task, and the quality measures of ``localbt.evaluation.measures`` can tell afterwards. So the
-pipeline can decode one candidate per retrieved source and keep the one with the highest score:
+The packaged models adapt a close source well and invent badly from a far one, so the choice
+rewards what speaks for content and never closeness to the source as such:
 
-    score = w_affinity * target_affinity        (share of steps nearer the target than the source)
-          + w_similarity * mean cos(step, target)
-          + w_structure * R
-          + w_phases * [phase count as asked]
-          - w_copy * source_copy_rate
-          - w_duplicate * duplicate_step_rate
-          - w_short * [fewer than ``min_steps`` Actions]
+    score = w_retrieval * retrieval score of the candidate's source (cosine, task vs KB tree)
+          + w_agreement * mean over steps of the best word-similarity to another candidate's step
+          + w_target    * share of the target's subject words ("kitchen", "table") the steps name
+          + w_phases    * [phase count as asked]
+          - w_repeat    * near-repeat rate (``localbt.text.near_repeat``)
+          - w_short     * [fewer than ``min_steps`` Actions]
+          - w_rank      * retrieval rank
 
-Every term lies in 0..1, so a weight says how many "units" a measure is worth. Ties go to the
-better-retrieved source (lower rank), so the choice is deterministic. A target affinity that is
-undefined counts as neutral 0.5, except when the source task *is* the target: its own tree is
-on target by definition and counts 1.
+Retrieval's first source keeps its lead unless another candidate is clearly better on content:
+what several candidates agree on is likely the task's procedure, and a tree that never names what
+the task works on is likely the source's. Ties go to the better-retrieved source (lower rank).
 """
 
 from __future__ import annotations
@@ -24,24 +22,24 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from localbt.encoder import get_encoder
 from localbt.errors import UsageError
 from localbt.evaluation import measures as metrics
 from localbt.taskspec import parse_task
+from localbt.text import normalize_step, step_similarity, step_words, subject_words
 from localbt.tree import TaskTree
 
 
 @dataclass(frozen=True)
 class Weights:
-    """How much each measure counts in ``score_candidate`` (see the module docstring)."""
+    """How much each signal counts in ``score_candidate`` (see the module docstring)."""
 
-    affinity: float = 1.0
-    similarity: float = 0.5
-    structure: float = 0.5
+    retrieval: float = 1.0
+    agreement: float = 0.5
+    target: float = 0.5
     phases: float = 0.5
-    copy: float = 1.5
-    duplicate: float = 1.5
+    repeat: float = 1.5
     short: float = 0.5
+    rank: float = 0.05
     min_steps: int = 4
 
 
@@ -59,14 +57,13 @@ class Candidate:
 
 @dataclass(frozen=True)
 class CandidateScore:
-    """The score of one candidate and the measures it was made of."""
+    """The score of one candidate and the signals it was made of."""
 
     total: float
-    structure_ratio: float
-    source_copy_rate: float
-    duplicate_step_rate: float
-    target_affinity: float | None
-    target_similarity: float
+    retrieval: float
+    agreement: float
+    target_words: float
+    near_repeat_rate: float
     phase_ok: bool | None
     n_total: int
 
@@ -84,56 +81,56 @@ class Ranked:
     index: int
 
 
+def agreement(steps: Sequence[str], others: Sequence[Sequence[str]]) -> float:
+    """Mean over ``steps`` of the best word-similarity to a step of another candidate."""
+    pool = [s for other in others for s in other]
+    if not steps or not pool:
+        return 0.0
+    return sum(max(step_similarity(s, o) for o in pool) for s in steps) / len(steps)
+
+
+def target_word_share(steps: Sequence[str], task: str) -> float:
+    """Share of the task's subject words that some step names (1.0 when it has none)."""
+    wanted = subject_words(parse_task(task).core)
+    if not wanted:
+        return 1.0
+    named = frozenset().union(*(step_words(s) for s in steps)) if steps else frozenset()
+    return len(wanted & named) / len(wanted)
+
+
 def score_candidate(
     tree: TaskTree,
-    source: TaskTree | None,
     *,
     task: str,
+    rank: int = 0,
+    others: Sequence[TaskTree] = (),
     phases: int | None = None,
-    encoder: Any = None,
     weights: Weights = DEFAULT_WEIGHTS,
 ) -> CandidateScore:
-    """Score one fragment for ``task``; higher is better.
-
-    ``encoder`` defaults to ``localbt.encoder.get_encoder()`` (needed for the affinity and
-    similarity terms). ``phases`` is the asked-for phase count (``None``: not asked).
-    """
-    if encoder is None:
-
-        encoder = get_encoder()
-    r = metrics.structure_ratio(tree.root)
-    # Copying the knowledge base's tree of the very same task is the right answer, not a defect.
-    copy = 0.0 if source is not None and same_task(source.task, task) else (
-        metrics.source_copy_rate(tree, source)
-    )
-    dup = metrics.duplicate_step_rate(tree)
-    affinity = metrics.target_affinity(tree, task, None if source is None else source.task,
-                                       encoder)
+    """Score one fragment for ``task`` among ``others`` (the other candidates); higher is better.
+    ``phases`` is the asked-for phase count (``None``: not asked)."""
     steps = metrics.step_texts(tree)
-    if steps:
-        vecs = encoder.encode([task, *steps])
-        similarity = float(sum(float(v @ vecs[0]) for v in vecs[1:]) / len(steps))
-    else:
-        similarity = 0.0
+    retrieval = float(tree.source.score) if tree.source is not None and tree.source.score is not None else 0.0
+    agree = agreement(steps, [metrics.step_texts(o) for o in others])
+    target = target_word_share(steps, task)
+    repeats = metrics.near_repeat_rate(steps)
     phase_ok = metrics.phase_compliance(tree.root, phases)
     w = weights
-    own = source is not None and same_task(source.task, task)
     total = (
-        w.affinity * (1.0 if own else 0.5 if affinity is None else affinity)
-        + w.similarity * max(0.0, similarity)
-        + w.structure * r
+        w.retrieval * retrieval
+        + w.agreement * agree
+        + w.target * target
         + w.phases * (1.0 if phase_ok in (True, None) else 0.0)
-        - w.copy * copy
-        - w.duplicate * dup
+        - w.repeat * repeats
         - w.short * (1.0 if len(steps) < w.min_steps else 0.0)
+        - w.rank * rank
     )
     return CandidateScore(
         total=total,
-        structure_ratio=r,
-        source_copy_rate=copy,
-        duplicate_step_rate=dup,
-        target_affinity=affinity,
-        target_similarity=similarity,
+        retrieval=retrieval,
+        agreement=agree,
+        target_words=target,
+        near_repeat_rate=repeats,
         phase_ok=phase_ok,
         n_total=len(steps),
     )
@@ -143,7 +140,7 @@ def same_task(a: str, b: str) -> bool:
     """Same task once normalized (case, articles, punctuation, options such as "in N phases")."""
 
     try:
-        return metrics.normalize_step(parse_task(a).core) == metrics.normalize_step(parse_task(b).core)
+        return normalize_step(parse_task(a).core) == normalize_step(parse_task(b).core)
     except UsageError:
         return False
 
@@ -166,15 +163,20 @@ def best_of(
     *,
     task: str,
     phases: int | None = None,
-    encoder: Any = None,
     weights: Weights = DEFAULT_WEIGHTS,
 ) -> Ranked:
     """The highest-scoring candidate (ties: lowest ``rank``, then first given)."""
     if not candidates:
         raise UsageError("best_of needs at least one candidate")
     scores = tuple(
-        score_candidate(c.tree, c.source, task=task, phases=phases, encoder=encoder,
-                        weights=weights)
+        score_candidate(
+            c.tree,
+            task=task,
+            rank=c.rank,
+            others=[o.tree for o in candidates if o is not c],
+            phases=phases,
+            weights=weights,
+        )
         for c in candidates
     )
     order = sorted(

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from localbt.encoder import Encoder
-from localbt.text import COPY_THRESHOLD, step_similarity
+from localbt.text import COPY_THRESHOLD, near_repeat, step_similarity, step_words
 
 #: Where a step's text begins: right after the grammar's "Step N." (the space before the first
 #: word is usually part of the word's token).
@@ -42,6 +42,9 @@ class StepGuard:
     check_repeats: bool = True
     #: ``off_target(step) -> True`` when the step belongs to the source task, not the target.
     off_target: Callable[[str], bool] | None = None
+    #: Words naming the source task's own subject that the target lacks ("wheel" when a wheel
+    #: assembly is adapted to a desktop): a step that names one is the source's, not the target's.
+    foreign_words: frozenset[str] = frozenset()
     refused: list[str] = field(default_factory=list)
 
     def checkpoint(self, text: str) -> bool:
@@ -63,10 +66,12 @@ class StepGuard:
 
     def reason(self, step: str, earlier: Sequence[str]) -> str | None:
         """Why ``step`` is refused after ``earlier`` steps, or None when it may stay."""
-        if self.check_repeats and any(step_similarity(step, e) >= self.threshold for e in earlier):
+        if self.check_repeats and any(near_repeat(step, e, threshold=self.threshold) for e in earlier):
             return "repeats an earlier step"
         if any(step_similarity(step, s) >= self.threshold for s in self.source_steps):
             return "copies a source step"
+        if self.foreign_words and not self.foreign_words.isdisjoint(step_words(step)):
+            return "names the source task's subject"
         if self.off_target is not None and self.off_target(step):
             return "closer to the source task than to the target"
         return None

@@ -25,7 +25,6 @@ from localbt.files import atomic_write_text
 from localbt.formats import treejson
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
 
-
 #: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
 ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
 
