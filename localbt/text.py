@@ -170,7 +170,10 @@ def subject_words(task: str) -> frozenset[str]:
     return frozenset(
         drop_plural_s(w)
         for w in words
-        if w not in GENERIC_TASK_WORDS and w not in PREPOSITIONS and w not in verbs and not w.isdigit()
+        if w not in GENERIC_TASK_WORDS
+        and w not in PREPOSITIONS
+        and w not in verbs
+        and not w.isdigit()
     )
 
 

@@ -15,9 +15,16 @@ from localbt.evaluation.concepts import (
 )
 from localbt.tree import TaskTree, action, condition, fallback, sequence, three_layer
 
-TEA = TaskTree("Make tea", three_layer("Make tea", [
-    ["Boil water in the kettle", "Put a tea bag in the cups"],
-    ["Pour the hot water into the cup", "Turn on the light"]]))
+TEA = TaskTree(
+    "Make tea",
+    three_layer(
+        "Make tea",
+        [
+            ["Boil water in the kettle", "Put a tea bag in the cups"],
+            ["Pour the hot water into the cup", "Turn on the light"],
+        ],
+    ),
+)
 
 
 def test_groups_must_match_one_step() -> None:
@@ -27,9 +34,9 @@ def test_groups_must_match_one_step() -> None:
 
 
 def test_short_alternatives_match_whole_words_and_plurals_only() -> None:
-    assert covered(TEA, [parse_concept("cup")]) == [True]        # "cups"
-    assert covered(TEA, [parse_concept("ket")]) == [False]       # not a prefix rule
-    assert covered(TEA, [parse_concept("kett")]) == [True]       # prefix of "kettle"
+    assert covered(TEA, [parse_concept("cup")]) == [True]  # "cups"
+    assert covered(TEA, [parse_concept("ket")]) == [False]  # not a prefix rule
+    assert covered(TEA, [parse_concept("kett")]) == [True]  # prefix of "kettle"
 
 
 def test_multi_word_alternatives_match_consecutive_words() -> None:
@@ -38,7 +45,9 @@ def test_multi_word_alternatives_match_consecutive_words() -> None:
 
 
 def test_conditions_and_the_root_do_not_count() -> None:
-    root = sequence("Milk tea", [fallback("f", [condition("if milk is added"), action("Stir the tea")])])
+    root = sequence(
+        "Milk tea", [fallback("f", [condition("if milk is added"), action("Stir the tea")])]
+    )
     tree = TaskTree("Milk tea", root)
     assert coverage(tree, [parse_concept("milk")]) == 0.0
     assert coverage(tree, [parse_concept("stir")]) == 1.0

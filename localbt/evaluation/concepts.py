@@ -41,7 +41,9 @@ class Concept:
     groups: tuple[tuple[tuple[str, ...], ...], ...]
 
     def matches(self, words: Sequence[str]) -> bool:
-        return all(any(_matches_at_some_position(alt, words) for alt in group) for group in self.groups)
+        return all(
+            any(_matches_at_some_position(alt, words) for alt in group) for group in self.groups
+        )
 
 
 @dataclass(frozen=True)
@@ -147,6 +149,11 @@ def find_task(tasks: Sequence[ConceptTask], task: str) -> ConceptTask | None:
 def concept_targets(tasks: Sequence[ConceptTask]) -> list[EvalTask]:
     """The reference tasks as evaluation targets (domain unknown: no N_mate for them)."""
     return [
-        EvalTask(id=f"{i:02d}-{slug(t.task, 40, empty='task')}", domain="concepts", task=t.task, line=t.line)
+        EvalTask(
+            id=f"{i:02d}-{slug(t.task, 40, empty='task')}",
+            domain="concepts",
+            task=t.task,
+            line=t.line,
+        )
         for i, t in enumerate(tasks, start=1)
     ]

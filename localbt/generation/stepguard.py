@@ -66,7 +66,9 @@ class StepGuard:
 
     def reason(self, step: str, earlier: Sequence[str]) -> str | None:
         """Why ``step`` is refused after ``earlier`` steps, or None when it may stay."""
-        if self.check_repeats and any(near_repeat(step, e, threshold=self.threshold) for e in earlier):
+        if self.check_repeats and any(
+            near_repeat(step, e, threshold=self.threshold) for e in earlier
+        ):
             return "repeats an earlier step"
         if any(step_similarity(step, s) >= self.threshold for s in self.source_steps):
             return "copies a source step"
