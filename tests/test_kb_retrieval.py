@@ -64,7 +64,7 @@ def test_ranking_is_deterministic_and_sorted(retriever) -> None:  # type: ignore
     assert a == b and len(a) == 10
     assert [s for _, s in a] == sorted((s for _, s in a), reverse=True)
     assert a[0][0] == "bookshelf-assembly"
-    assert len(retriever.search("Vacuum the floor", 500)) == len(retriever.kb)
+    assert len(retriever.search("Vacuum the floor", len(retriever.kb) + 50)) == len(retriever.kb)
 
 
 def test_get_retriever_is_cached_per_kb(  # type: ignore[no-untyped-def]
