@@ -47,6 +47,13 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as exc:  # read-only or full disk, a path that vanished: name it, one line
+        where = f"{exc.filename}: " if exc.filename else ""
+        click.echo(f"localbt: error: {where}{exc.strerror or exc}", err=True)
+        return 1
+    except RecursionError:
+        click.echo("localbt: error: input nested too deep", err=True)
+        return 1
     return code if isinstance(code, int) else 0
 
 

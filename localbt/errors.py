@@ -6,6 +6,34 @@ Every message is meant to be shown to a user as one line: it names the offending
 
 from __future__ import annotations
 
+import reprlib
+
+#: The longest rendering of a user's value inside an error message.
+SHOWN_LIMIT = 80
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel = 3
+_REPR.maxstring = SHOWN_LIMIT
+_REPR.maxother = SHOWN_LIMIT
+_REPR.maxlong = 40
+for _name in ("maxlist", "maxtuple", "maxdict", "maxset", "maxfrozenset"):
+    setattr(_REPR, _name, 6)
+
+
+def shown(value: object, limit: int = SHOWN_LIMIT) -> str:
+    """A user's value for an error message, at most ``limit`` characters.
+
+    Bounded however big the value is: a YAML alias bomb is not expanded, a 5000-digit number
+    is not converted, a lone surrogate is escaped, so a message can always be printed.
+    """
+    try:
+        text = _REPR.repr(value)
+    except (ValueError, RecursionError):
+        text = f"<{type(value).__name__}>"
+    if len(text) > limit:
+        text = text[: limit - 3] + "..."
+    return text
+
 
 class LocalBTError(Exception):
     """Base class of every error localbt reports to a user."""

@@ -112,7 +112,7 @@ def test_resume_skips_complete_jobs_and_clears_partials(tmp_path: Path) -> None:
     assert [o.status for o in report.outcomes] == ["skipped", "ok"]
     assert [t for t, _ in gen.seen] == ["Make tea"]
     assert (out / "a" / "tree.json").read_bytes() == first
-    assert sorted(p.name for p in out.iterdir()) == ["a", "b", "manifest.json", "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == [".localbt.lock", "a", "b", "manifest.json", "summary.json"]
 
 
 def test_force_replaces_job_folders(tmp_path: Path) -> None:

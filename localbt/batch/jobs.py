@@ -17,14 +17,14 @@ from typing import Any
 import yaml
 
 from localbt.construction.expansion import STRATEGIES
-from localbt.errors import FormatError, UsageError
+from localbt.errors import FormatError, UsageError, shown
 from localbt.files import TextFileKind, read_text_file
 from localbt.generation.grammar import MAX_PHASES
 from localbt.text import slug
 
 #: Per-job options a jobs file may set; each overrides the batch-wide option of the same name.
 JOB_OPTIONS: frozenset[str] = frozenset({"source", "phases", "expand", "verbs", "model", "profile"})
-_ID_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]{0,99}$")
+_ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 #: A jobs file: a missing one is a usage error, one that is not UTF-8 a format error.
 JOBS_FILE = TextFileKind(
@@ -59,10 +59,10 @@ def default_job_id(line: int, task: str) -> str:
 def check_job_id(raw: object) -> str:
     """Refuse ids that could escape the output folder or clash with localbt's own files."""
     if not isinstance(raw, str) or not raw:
-        raise ValueError(f"id must be a non-empty string, got {raw!r}")
-    if not _ID_RE.match(raw) or raw in {"summary.json", "manifest.json"}:
+        raise ValueError(f"id must be a non-empty string, got {shown(raw)}")
+    if not _ID_RE.fullmatch(raw) or raw in {"summary.json", "manifest.json"}:
         raise ValueError(
-            f"invalid id {raw!r}: use letters, digits, '.', '_' and '-' (max 100), "
+            f"invalid id {shown(raw)}: use letters, digits, '.', '_' and '-' (max 100), "
             "starting with a letter or digit"
         )
     return raw
@@ -70,10 +70,10 @@ def check_job_id(raw: object) -> str:
 
 def check_options(raw: Mapping[str, Any]) -> dict[str, Any]:
     """Validate per-job (or batch-wide) options; raises ``ValueError`` naming the option."""
-    unknown = sorted(set(raw) - JOB_OPTIONS)
+    unknown = sorted(set(raw) - JOB_OPTIONS, key=str)
     if unknown:
         raise ValueError(
-            f"unknown option {unknown[0]!r} (known: {', '.join(sorted(JOB_OPTIONS))})"
+            f"unknown option {shown(unknown[0])} (known: {', '.join(sorted(JOB_OPTIONS))})"
         )
     out: dict[str, Any] = {}
     for key, value in raw.items():
@@ -81,20 +81,20 @@ def check_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             continue
         if key == "phases":
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= MAX_PHASES:
-                raise ValueError(f"phases must be a whole number from 1 to {MAX_PHASES}, got {value!r}")
+                raise ValueError(f"phases must be a whole number from 1 to {MAX_PHASES}, got {shown(value)}")
         elif key == "expand":
             if value not in STRATEGIES:
-                raise ValueError(f"expand must be one of {', '.join(STRATEGIES)}, got {value!r}")
+                raise ValueError(f"expand must be one of {', '.join(STRATEGIES)}, got {shown(value)}")
         elif key == "verbs":
             if isinstance(value, str):
                 value = [v.strip() for v in value.split(",")]
             if not isinstance(value, list) or not value or not all(
                 isinstance(v, str) and v.strip() for v in value
             ):
-                raise ValueError(f"verbs must be a comma-separated string or a list of verbs, got {value!r}")
+                raise ValueError(f"verbs must be a comma-separated string or a list of verbs, got {shown(value)}")
             value = ",".join(v.strip().lower() for v in value)
         elif not isinstance(value, str) or not value.strip():
-            raise ValueError(f"{key} must be a non-empty string, got {value!r}")
+            raise ValueError(f"{key} must be a non-empty string, got {shown(value)}")
         out[key] = value
     return out
 
@@ -107,8 +107,8 @@ def _job_from_mapping(obj: object, line: int, where: str) -> Job:
     fallback_id = f"{line:03d}-invalid"
     if not isinstance(task, str) or not task.strip():
         return Job(
-            raw_id if isinstance(raw_id, str) and _ID_RE.match(raw_id) else fallback_id,
-            task if isinstance(task, str) else "",
+            raw_id if isinstance(raw_id, str) and _ID_RE.fullmatch(raw_id) else fallback_id,
+            _printable(task) if isinstance(task, str) else "",
             line,
             error=f"{where}: blank or missing 'task'",
         )
@@ -116,12 +116,29 @@ def _job_from_mapping(obj: object, line: int, where: str) -> Job:
     try:
         job_id = check_job_id(raw_id) if raw_id is not None else default_job_id(line, task)
     except ValueError as exc:
-        return Job(fallback_id, task, line, error=f"{where}: {exc}")
+        return Job(fallback_id, _printable(task), line, error=f"{where}: {exc}")
     try:
         options = check_options({k: v for k, v in obj.items() if k not in {"id", "task"}})
     except ValueError as exc:
-        return Job(job_id, task, line, error=f"{where}: {exc}")
+        return Job(job_id, _printable(task), line, error=f"{where}: {exc}")
+    for name, value in [("task", task), *options.items()]:
+        if isinstance(value, str) and not _is_printable(value):
+            return Job(job_id, _printable(task), line, error=f"{where}: {name} holds a lone surrogate (not text)")
     return Job(job_id, task, line, options)
+
+
+def _is_printable(text: str) -> bool:
+    """Whether ``text`` can be written as UTF-8 (JSON's ``\\ud800`` escapes decode to lone surrogates)."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _printable(text: str) -> str:
+    """``text`` with lone surrogates escaped, so a summary can always record it."""
+    return text if _is_printable(text) else text.encode("utf-8", "backslashreplace").decode("utf-8")
 
 
 def read_jobs(path: str | Path) -> list[Job]:
@@ -150,6 +167,10 @@ def read_jobs(path: str | Path) -> list[Job]:
                     Job(f"{n:03d}-invalid", "", n, error=f"{where}:{exc.colno}: invalid JSON: {exc.msg}")
                 )
                 continue
+            except (ValueError, RecursionError) as exc:  # a 5000-digit number, nesting too deep
+                reason = "nested too deep" if isinstance(exc, RecursionError) else shown(str(exc), 120)
+                jobs.append(Job(f"{n:03d}-invalid", "", n, error=f"{where}: invalid JSON: {reason}"))
+                continue
             jobs.append(_job_from_mapping(obj, n, where))
     elif suffix in {".yaml", ".yml"}:
         jobs = _read_yaml_jobs(p, text)
@@ -161,6 +182,8 @@ def read_jobs(path: str | Path) -> list[Job]:
 def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except RecursionError:
+        raise FormatError(f"{p}: invalid YAML: nested too deep") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
@@ -179,8 +202,9 @@ def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
         line = item.start_mark.line + 1
         try:
             obj = yaml.safe_load(yaml.serialize(item))
-        except yaml.YAMLError as exc:
-            jobs.append(Job(f"{line:03d}-invalid", "", line, error=f"{p.name}:{line}: {exc}"))
+        except (yaml.YAMLError, ValueError, RecursionError) as exc:
+            reason = "nested too deep" if isinstance(exc, RecursionError) else shown(str(exc), 120)
+            jobs.append(Job(f"{line:03d}-invalid", "", line, error=f"{p.name}:{line}: {reason}"))
             continue
         if isinstance(obj, str):
             obj = {"task": obj}
@@ -198,7 +222,7 @@ def _mark_duplicates(jobs: list[Job]) -> list[Job]:
                 job.task,
                 job.line,
                 job.options,
-                error=f"line {job.line}: duplicate id {job.id!r} (first on line {first_line[job.id]})",
+                error=f"line {job.line}: duplicate id {shown(job.id)} (first on line {first_line[job.id]})",
             )
         elif job.error is None:
             first_line[job.id] = job.line

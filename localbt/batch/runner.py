@@ -7,8 +7,10 @@ Layout of the output folder::
 
 Nothing is ever half-written: a job's files are written into ``DIR/.partial-<id>/`` and the
 folder is renamed to ``DIR/<id>/`` in one step, so a job folder exists only when complete. A
-killed batch rerun with ``--resume`` removes partial folders, skips complete jobs and redoes the
-rest. The tree files depend only on the inputs; timestamps live in ``manifest.json`` alone.
+killed batch rerun with ``--resume`` removes partial folders, skips jobs whose folder is complete
+and made from the same inputs (``localbt.batch.outdir``) and redoes the rest. One job's failure,
+whatever it is, is recorded in the summary and the batch goes on. The tree files depend only on
+the inputs; timestamps live in ``manifest.json`` alone.
 """
 
 from __future__ import annotations
@@ -23,15 +25,19 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
+from localbt.batch import outdir
 from localbt.batch.jobs import Job, check_options
 from localbt.config import VERSION
-from localbt.errors import LocalBTError, UsageError
+from localbt.errors import LocalBTError, UsageError, shown
 from localbt.files import atomic_write_bytes, atomic_write_text
 from localbt.formats import render, treejson
 from localbt.formats.dispatch import render_text
 from localbt.tree import TaskTree, actions
 
-TREE_FILES: tuple[str, ...] = ("tree.json", "tree.xml", "tree.txt", "calls.jsonl")
+TREE_FILES = outdir.TREE_FILES
+#: The summary is rewritten after a job at most this often (seconds), and once at the end, so a
+#: batch of many instant jobs (invalid lines, skipped jobs) costs linear time, not quadratic.
+SUMMARY_EVERY = 1.0
 PARTIAL_PREFIX = ".partial-"
 OLD_PREFIX = ".old-"
 
@@ -107,31 +113,22 @@ def _picture(tree: TaskTree) -> tuple[str, bytes] | None:
 
 
 def prepare_out_dir(out: Path, *, resume: bool, force: bool) -> None:
-    """Refuse to mix a new batch into an old one unless asked; clear partial leftovers."""
+    """Refuse to mix a new batch into an old one unless asked; make the folder."""
     if resume and force:
         raise UsageError("--resume and --force contradict each other: choose one")
     if out.exists() and not out.is_dir():
         raise UsageError(f"output {out} exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not (resume or force):
+    if out.is_dir() and not (resume or force) and any(p.name != outdir.LOCK_FILE for p in out.iterdir()):
         raise UsageError(f"output folder {out} is not empty: pass --resume to continue it or --force to overwrite")
     out.mkdir(parents=True, exist_ok=True)
-    for leftover in out.iterdir():
-        if leftover.name.startswith((PARTIAL_PREFIX, OLD_PREFIX)) and leftover.is_dir():
-            shutil.rmtree(leftover)
-        elif leftover.name.startswith(".") and leftover.name.endswith(".tmp"):
-            leftover.unlink()
-
-
-def is_complete(job_dir: Path) -> bool:
-    return job_dir.is_dir() and all((job_dir / name).is_file() for name in TREE_FILES)
 
 
 def _commit_job_dir(partial: Path, final: Path) -> None:
-    """Move a finished job folder into place (replacing an older one under --force)."""
-    if final.exists():
+    """Move a finished job folder into place (replacing an older one localbt made)."""
+    if final.exists() or final.is_symlink():
+        outdir.check_replaceable(final)
         old = final.with_name(f"{OLD_PREFIX}{final.name}")
-        if old.exists():
-            shutil.rmtree(old)
+        outdir.remove_own(old)
         os.rename(final, old)
         os.rename(partial, final)
         shutil.rmtree(old)
@@ -163,14 +160,17 @@ def write_job_files(folder: Path, result: GenerationResultLike) -> None:
         atomic_write_bytes(folder / name, data)
 
 
-def write_job(out: Path, job: Job, result: GenerationResultLike) -> Path:
-    """Write every file of ``job`` into a partial folder, then rename it into place."""
-    partial = out / f"{PARTIAL_PREFIX}{job.id}"
-    if partial.exists():
-        shutil.rmtree(partial)
-    partial.mkdir(parents=True)
-    write_job_files(partial, result)
+def write_job(out: Path, job: Job, result: GenerationResultLike, print_: str | None = None) -> Path:
+    """Write every file of ``job`` into a marked partial folder, then rename it into place."""
     final = out / job.id
+    outdir.check_replaceable(final)  # before the work of writing, not after
+    partial = out / f"{PARTIAL_PREFIX}{job.id}"
+    if partial.is_dir() and not partial.is_symlink() and not any(partial.iterdir()):
+        partial.rmdir()  # killed between mkdir and marking
+    outdir.remove_own(partial)
+    partial.mkdir(parents=True)
+    outdir.mark(partial, job.id, print_)
+    write_job_files(partial, result)
     _commit_job_dir(partial, final)
     return final
 
@@ -232,23 +232,46 @@ def run_batch(
     force: bool = False,
     manifest_extra: Callable[[], Mapping[str, Any]] | None = None,
     progress: Progress | None = None,
+    model_identity: Callable[[str | None], object] | None = None,
 ) -> BatchReport:
     """Run ``jobs`` into ``out``. ``generator_for(model)`` returns the (cached) pipeline of a
     model name, so each model loads once per batch. Batch-wide ``options`` are overridden by
-    a job's own. Errors of one job are recorded, never raised."""
+    a job's own. Errors of one job are recorded, never raised. ``model_identity(model)`` says
+    what a model name stands for (its file and digest) in the jobs' fingerprints."""
     try:
         batch_options = check_options(dict(options or {}))
     except ValueError as exc:
         raise UsageError(f"batch option: {exc}") from None
     prepare_out_dir(out, resume=resume, force=force)
+    with outdir.locked(out):
+        outdir.clear_leftovers(out, PARTIAL_PREFIX, OLD_PREFIX)
+        return _run_locked(jobs, out, generator_for, batch_options, resume=resume,
+                           manifest_extra=manifest_extra, progress=progress or Progress(len(jobs)),
+                           model_identity=model_identity or (lambda name: name))
+
+
+def _run_locked(
+    jobs: Sequence[Job],
+    out: Path,
+    generator_for: Callable[[str | None], TreeGenerator],
+    batch_options: Mapping[str, Any],
+    *,
+    resume: bool,
+    manifest_extra: Callable[[], Mapping[str, Any]] | None,
+    progress: Progress,
+    model_identity: Callable[[str | None], object],
+) -> BatchReport:
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     report = BatchReport()
-    progress = progress or Progress(len(jobs))
+    last_summary = float("-inf")
     for job in jobs:
-        outcome = _run_one(job, out, generator_for, batch_options, resume=resume)
+        outcome = _run_one(job, out, generator_for, batch_options, resume=resume, model_identity=model_identity)
         report.outcomes.append(outcome)
         progress.update(outcome)
-        _write_summary(out, report, total=len(jobs))
+        if time.monotonic() - last_summary >= SUMMARY_EVERY:
+            _write_summary(out, report, total=len(jobs))
+            last_summary = time.monotonic()
+    _write_summary(out, report, total=len(jobs))
     manifest = {
         "format": "localbt.manifest/1",
         "program": "localbt",
@@ -260,7 +283,10 @@ def run_batch(
         "failed": len(report.failed),
     }
     if manifest_extra is not None:
-        manifest.update(manifest_extra())
+        try:
+            manifest.update(manifest_extra())
+        except Exception as exc:  # the manifest is written whatever the environment says
+            manifest["environment_error"] = f"{type(exc).__name__}: {shown(str(exc), 200)}"
     atomic_write_text(out / "manifest.json", _dumps(manifest))
     return report
 
@@ -272,24 +298,33 @@ def _run_one(
     batch_options: Mapping[str, Any],
     *,
     resume: bool,
+    model_identity: Callable[[str | None], object],
 ) -> JobOutcome:
     if job.error is not None:
         return JobOutcome(job.id, job.task, job.line, "error", error=job.error)
     job_dir = out / job.id
-    if resume and is_complete(job_dir):
-        try:
-            return _outcome_from_folder(job, job_dir)
-        except LocalBTError:
-            pass  # a folder we cannot read back is redone
     merged = {**batch_options, **job.options}
     model = merged.pop("model", None)
     began = time.monotonic()
     try:
+        print_ = outdir.fingerprint(job.task, merged, model_identity(model))
+        if resume and outdir.is_complete(job_dir, print_):
+            try:
+                return _outcome_from_folder(job, job_dir)
+            except (LocalBTError, ValueError, RecursionError):
+                pass  # a folder we cannot read back is redone
+        outdir.check_replaceable(job_dir)  # before the work, not after
         generator = generator_for(model)
         result = generator.generate(job.task, **merged)
-        write_job(out, job, result)
+        write_job(out, job, result, print_)
     except LocalBTError as exc:
         return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: {exc}")
+    except OSError as exc:
+        where = exc.filename or job_dir
+        return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: {where}: {exc.strerror or exc}")
+    except Exception as exc:  # one job's bug or bad input never ends the batch
+        reason = f"{type(exc).__name__}: {shown(str(exc), 200)}"
+        return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: internal error: {reason}")
     return _tree_outcome(job, "ok", result.tree, seconds=round(time.monotonic() - began, 3))
 
 
@@ -303,7 +338,8 @@ def _write_summary(out: Path, report: BatchReport, *, total: int) -> None:
         "failed": len(report.failed),
         "results": [o.to_json() for o in outcomes],
     }
-    atomic_write_text(out / "summary.json", _dumps(summary))
+    # A lone surrogate that slipped into a message is escaped, never a reason to lose the summary.
+    atomic_write_bytes(out / "summary.json", _dumps(summary).encode("utf-8", "backslashreplace"))
 
 
 def summary_table(report: BatchReport) -> str:

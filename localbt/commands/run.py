@@ -51,6 +51,21 @@ def run(
             pipelines[key] = Pipeline(model=key, kb_dir=kb_dir, threads=threads)
         return pipelines[key]
 
+    def model_identity(name: str | None) -> Any:
+        """A model name in a job's fingerprint: the file it resolves to and its digest or stamp."""
+        from localbt.errors import LocalBTError
+        from localbt.llm import presets
+
+        key = name or model
+        try:
+            found = presets.resolve(key, create=False)
+            if found.sha256:
+                return {"name": found.name, "sha256": found.sha256}
+            stat = found.path.stat()
+        except (LocalBTError, OSError):
+            return {"name": key}
+        return {"name": found.name, "file": str(found.path), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+
     def manifest_extra() -> dict[str, Any]:
         from localbt.batch.manifest import describe_environment
 
@@ -65,6 +80,7 @@ def run(
         resume=resume,
         force=force,
         manifest_extra=manifest_extra,
+        model_identity=model_identity,
     )
     click.echo(batch.summary_table(report))
     click.echo(f"results: {out_dir}/<job-id>/tree.json, tree.xml, tree.txt, calls.jsonl; summary: {out_dir}/summary.json")

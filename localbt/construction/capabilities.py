@@ -17,6 +17,7 @@ import yaml
 
 from localbt.config import DEFAULT_VERBS
 from localbt.errors import FormatError, UsageError
+from localbt.files import TextFileKind, read_text_file
 from localbt.text import is_verb_name
 
 #: How a verb is turned into encoder input (see ``localbt.construction.grounding.encode_verb``). Chosen by
@@ -95,22 +96,33 @@ def parse_verbs(text: str) -> tuple[str, ...]:
     return verbs
 
 
+#: A robot profile file: unreadable is a usage error, not UTF-8 a format error naming the byte.
+PROFILE_FILE = TextFileKind(
+    missing="cannot read robot profile {path}: No such file or directory",
+    directory="cannot read robot profile {path}: Is a directory",
+    unreadable="cannot read robot profile {path}: {reason}",
+    not_utf8="robot profile {path}:{line}: not UTF-8 (byte 0x{byte:02x})",
+    error=UsageError,
+)
+
+
 def load_profile(path: str | Path) -> RobotProfile:
     """Read a profile file (``.yaml``/``.yml`` or ``.json``): ``name``, ``verbs``, optional
     ``threshold`` and ``encoding``. Errors name the file and the field."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise UsageError(f"cannot read robot profile {p}: {exc.strerror or exc}") from None
+    text = read_text_file(p, PROFILE_FILE)
     if p.suffix.lower() == ".json":
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise FormatError(f"{p}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+        except (ValueError, RecursionError) as exc:
+            raise FormatError(f"{p}: invalid JSON: {type(exc).__name__}") from None
     else:
         try:
             data = yaml.safe_load(text)
+        except RecursionError:
+            raise FormatError(f"{p}: invalid YAML: nested too deep") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""

@@ -1,0 +1,272 @@
+"""Bad inputs and faults: one bad job never ends a batch, resume trusts only what it checked,
+an output folder is locked, ``--force`` removes only what localbt made."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+from test_batch import ScriptedGenerator, run
+
+from localbt.batch import outdir
+from localbt.batch.jobs import Job, check_job_id, read_jobs
+from localbt.cli import main
+from localbt.errors import shown
+
+
+def summary(out: Path) -> dict[str, Any]:
+    return json.loads((out / "summary.json").read_text(encoding="utf-8"))
+
+
+def test_bad_jsonl_lines_are_job_errors_and_the_batch_finishes(tmp_path: Path) -> None:
+    jobs_file = tmp_path / "jobs.jsonl"
+    lines = [
+        '{"id": "first", "task": "Pack boxes"}',
+        "[" * 100_000 + "]" * 100_000,
+        '{"id": "big", "task": "Pack boxes", "phases": ' + "9" * 5000 + "}",
+        '{"id": "sur", "task": "Pack \\ud800 boxes"}',
+        '{"id": "last", "task": "Make tea"}',
+    ]
+    jobs_file.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    jobs = read_jobs(jobs_file)
+    out = tmp_path / "out"
+    report = run(jobs, out, ScriptedGenerator())
+    assert [o.status for o in report.outcomes] == ["ok", "error", "error", "error", "ok"]
+    errors = [o.error for o in report.outcomes[1:4]]
+    assert "nested too deep" in errors[0]
+    assert "jobs.jsonl:3" in errors[1] and len(errors[1]) < 300
+    assert "lone surrogate" in errors[2]
+    s = summary(out)
+    assert (s["ok"], s["failed"], s["done"]) == (2, 3, 5)
+    assert (out / "manifest.json").is_file() and (out / "last" / "tree.json").is_file()
+
+
+class Crashing(ScriptedGenerator):
+    """A generator with a bug on one task: anything but a LocalBTError."""
+
+    def generate(self, task: str, **options: Any) -> Any:
+        if "CRASH" in task:
+            raise UnicodeDecodeError("utf-8", b"\xff", 0, 1, "invalid start byte")
+        return super().generate(task, **options)
+
+
+def test_an_unexpected_exception_in_one_job_is_recorded(tmp_path: Path) -> None:
+    jobs = [Job("a", "CRASH here", 1), Job("b", "Make tea", 2)]
+    report = run(jobs, tmp_path / "out", Crashing())
+    assert report.outcomes[0].error.startswith("line 1: internal error: UnicodeDecodeError")
+    assert report.outcomes[1].status == "ok"
+    assert summary(tmp_path / "out")["done"] == 2
+
+
+def test_a_non_utf8_profile_is_a_one_line_job_error(tmp_path: Path) -> None:
+    from localbt.construction.capabilities import load_profile
+    from localbt.errors import UsageError, FormatError
+
+    profile = tmp_path / "robot.yaml"
+    profile.write_bytes(b"name: r\nverbs: [pick\xff]\n")
+    with pytest.raises((UsageError, FormatError), match=r"robot profile .*robot.yaml:2: not UTF-8"):
+        load_profile(profile)
+
+
+def test_yaml_alias_bomb_gives_a_short_error(tmp_path: Path) -> None:
+    bomb = ['a: &a ["x","x","x","x","x","x","x","x","x"]']
+    for i in range(1, 9):
+        bomb.append(f"{chr(97 + i)}: &{chr(97 + i)} [*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, "
+                    f"*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}]")
+    text = "jobs:\n  - task: Pack boxes\n    id: bomb\n    " + "\n    ".join(bomb) + "\n    verbs: *i\n"
+    text += "  - task: Pack boxes\n    id: bomb2\n    phases: *i\n"
+    jobs_file = tmp_path / "jobs.yaml"
+    jobs_file.write_text(text, encoding="utf-8")
+    began = time.monotonic()
+    jobs = read_jobs(jobs_file)
+    assert all(j.error is not None and len(j.error) < 400 for j in jobs)
+    run(jobs, tmp_path / "out", ScriptedGenerator())
+    assert (tmp_path / "out" / "summary.json").stat().st_size < 10_000
+    assert time.monotonic() - began < 10
+
+
+def test_shown_is_bounded() -> None:
+    nested: list[Any] = ["x"]
+    for _ in range(30):
+        nested = [nested] * 10
+    assert len(shown(nested)) <= 80
+    assert len(shown("y" * 10**6)) <= 80
+    assert shown("\ud800") == "'\\ud800'"
+    big = 10 ** 4000 * 10 ** 1000
+    assert len(shown(big)) <= 80
+
+
+def test_job_id_with_a_final_newline_is_refused() -> None:
+    with pytest.raises(ValueError, match="invalid id"):
+        check_job_id("abc\n")
+
+
+# --- resume -----------------------------------------------------------------------------------
+
+
+def test_resume_redoes_a_job_whose_task_or_options_changed(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2)], out, ScriptedGenerator())
+    gen = ScriptedGenerator()
+    report = run([Job("a", "Pack shoes", 1), Job("b", "Make tea", 2, {"phases": 2})], out, gen, resume=True)
+    assert [o.status for o in report.outcomes] == ["ok", "ok"]
+    assert json.loads((out / "a" / "tree.json").read_text())["task"] == "Pack shoes"
+    gen = ScriptedGenerator()
+    report = run([Job("a", "Pack shoes", 1)], out, gen, resume=True)
+    assert [o.status for o in report.outcomes] == ["skipped"] and gen.seen == []
+
+
+def test_resume_redoes_a_job_whose_model_changed(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator(), model_identity=lambda m: "sha-1")
+    gen = ScriptedGenerator()
+    run([Job("a", "Pack boxes", 1)], out, gen, resume=True, model_identity=lambda m: "sha-2")
+    assert len(gen.seen) == 1
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        lambda d: (d / "tree.xml").write_text("<root><garbage"),
+        lambda d: (d / "tree.txt").write_text(""),
+        lambda d: (d / "tree.json").write_text("{half"),
+        lambda d: (d / "calls.jsonl").unlink(),
+        lambda d: (d / outdir.MARKER_FILE).unlink(),
+    ],
+    ids=["bad-xml", "empty-txt", "bad-json", "missing-calls", "no-fingerprint"],
+)
+def test_resume_redoes_a_damaged_job_folder(tmp_path: Path, damage: Any) -> None:
+    out = tmp_path / "out"
+    run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator())
+    good = (out / "a" / "tree.xml").read_bytes()
+    damage(out / "a")
+    gen = ScriptedGenerator()
+    report = run([Job("a", "Pack boxes", 1)], out, gen, resume=True)
+    assert report.outcomes[0].status == "ok" and len(gen.seen) == 1
+    assert (out / "a" / "tree.xml").read_bytes() == good
+
+
+# --- --force and foreign folders ------------------------------------------------------------
+
+
+def test_force_leaves_what_localbt_did_not_make(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    mine = out / "a"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("precious")
+    (out / ".old-b").mkdir()
+    (out / ".old-b" / "keep.txt").write_text("precious")
+    (out / ".mine.tmp").write_text("precious")
+    report = run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2)], out, ScriptedGenerator(), force=True)
+    assert report.outcomes[0].status == "error"
+    assert "was not made by localbt" in report.outcomes[0].error
+    assert (mine / "notes.txt").read_text() == "precious"
+    assert (out / ".old-b" / "keep.txt").is_file() and (out / ".mine.tmp").is_file()
+    assert report.outcomes[1].status == "ok"
+
+
+def test_a_job_folder_that_is_a_symlink_or_a_file_is_a_one_line_error(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("precious")
+    out.mkdir()
+    (out / "a").symlink_to(elsewhere)
+    (out / "b").write_text("a file")
+    report = run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2), Job("c", "Make tea", 3)], out,
+                 ScriptedGenerator(), force=True)
+    assert [o.status for o in report.outcomes] == ["error", "error", "ok"]
+    assert "is a symlink" in report.outcomes[0].error and "is a file" in report.outcomes[1].error
+    assert (elsewhere / "keep.txt").is_file() and (out / "b").read_text() == "a file"
+
+
+def test_force_replaces_a_folder_localbt_made(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator())
+    assert (out / "a" / outdir.MARKER_FILE).is_file()
+    report = run([Job("a", "Make tea", 1)], out, ScriptedGenerator(), force=True)
+    assert report.outcomes[0].status == "ok"
+    assert json.loads((out / "a" / "tree.json").read_text())["task"] == "Make tea"
+
+
+# --- locking --------------------------------------------------------------------------------
+
+HOLDER = """
+import fcntl, sys, time
+fh = open(sys.argv[1], "a+b")
+fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+print("locked", flush=True)
+sys.stdin.read()
+"""
+
+
+def test_a_second_run_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
+    """Two real processes: one holds the folder's lock, `localbt run` into it says so and exits 1."""
+    out = tmp_path / "out"
+    out.mkdir()
+    jobs_file = tmp_path / "jobs.txt"
+    jobs_file.write_text("Pack boxes\n", encoding="utf-8")
+    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out / outdir.LOCK_FILE)],
+                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
+        env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+        proc = subprocess.run(
+            [sys.executable, "-m", "localbt", "run", str(jobs_file), "--out", str(out), "--resume",
+             "--model", str(tmp_path / "no-such-model.gguf")],
+            capture_output=True, text=True, timeout=300, env=env, stdin=subprocess.DEVNULL,
+        )
+    finally:
+        holder.communicate("", timeout=30)
+    assert proc.returncode == 1, proc.stderr
+    assert proc.stderr.strip() == f"localbt: error: {out} is in use by another localbt run"
+    assert sorted(p.name for p in out.iterdir()) == [outdir.LOCK_FILE]
+
+
+def test_the_lock_is_released_when_a_batch_ends(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator())
+    with outdir.locked(out):
+        with pytest.raises(outdir.OutputInUse, match="is in use by another localbt run"):
+            with outdir.locked(out):
+                pass
+    report = run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator(), resume=True)
+    assert report.outcomes[0].status == "skipped"
+
+
+def test_only_a_lock_file_does_not_make_a_folder_non_empty(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / outdir.LOCK_FILE).write_text("")
+    report = run([Job("a", "Pack boxes", 1)], out, ScriptedGenerator())
+    assert report.outcomes[0].status == "ok"
+
+
+# --- summary cost -----------------------------------------------------------------------------
+
+
+def test_many_instant_jobs_cost_linear_time(tmp_path: Path) -> None:
+    jobs_file = tmp_path / "jobs.jsonl"
+    jobs_file.write_text("{bad\n" * 5000, encoding="utf-8")
+    began = time.monotonic()
+    report = run(read_jobs(jobs_file), tmp_path / "out", ScriptedGenerator())
+    assert len(report.failed) == 5000 and summary(tmp_path / "out")["done"] == 5000
+    assert time.monotonic() - began < 20
+
+
+def test_cli_run_reports_an_unwritable_out_folder_in_one_line(tmp_path: Path,
+                                                              capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    jobs_file = tmp_path / "jobs.txt"
+    jobs_file.write_text("Pack boxes\n", encoding="utf-8")
+    code = main(["run", str(jobs_file), "--out", str(blocker / "out")])
+    err = capsys.readouterr().err
+    assert code == 1 and err.count("\n") == 1 and str(blocker) in err and "Traceback" not in err
