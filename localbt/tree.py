@@ -28,6 +28,11 @@ class Category(str, enum.Enum):
     CONDITION = "condition"
 
 
+#: The largest tree any reader accepts (JSON and XML alike, after inlining subtrees): levels
+#: from the root, and nodes. Real trees are a few levels deep; deeper is a mistake or an attack.
+MAX_DEPTH = 256
+MAX_NODES = 100_000
+
 ACTION = "Action"
 CONDITION = "Condition"
 SEQUENCE = "Sequence"
@@ -202,9 +207,14 @@ def child_segment(child: Node, index: int) -> str:
 
 def walk(root: Node, path: str = "root") -> Iterator[tuple[str, Node]]:
     """Depth-first, pre-order (path, node) pairs; paths look like ``root/Phase 2/Step 3``."""
-    yield path, root
-    for i, child in enumerate(root.children, 1):
-        yield from walk(child, f"{path}/{child_segment(child, i)}")
+    stack = [(path, root)]  # iterative: no recursion limit on deep trees
+    while stack:
+        here, node = stack.pop()
+        yield here, node
+        stack.extend(
+            (f"{here}/{child_segment(child, i)}", child)
+            for i, child in reversed(list(enumerate(node.children, 1)))
+        )
 
 
 def leaves(root: Node) -> list[Node]:
@@ -217,7 +227,12 @@ def actions(root: Node) -> list[Node]:
 
 def depth(root: Node) -> int:
     """Number of layers: a lone leaf has depth 1, a Phase-Step tree depth 3."""
-    return 1 + max((depth(c) for c in root.children), default=0)
+    deepest, stack = 0, [(root, 1)]
+    while stack:
+        node, level = stack.pop()
+        deepest = max(deepest, level)
+        stack.extend((child, level + 1) for child in node.children)
+    return deepest
 
 
 def is_three_layer(root: Node) -> bool:

@@ -248,7 +248,7 @@ def test_subtree_fan_out_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
         ('<root><BehaviorTree ID="M"><A/><B/></BehaviorTree></root>', "exactly one root node"),
         ('<root><Foo/><BehaviorTree ID="M"><A/></BehaviorTree></root>', "unexpected <Foo>"),
         ("<root><BehaviorTree ID='M'>" + "<Inverter>" * 300 + "<A/>" + "</Inverter>" * 300
-         + "</BehaviorTree></root>", "nested deeper than 256"),
+         + "</BehaviorTree></root>", "nested deeper than 258"),
         ("<root>" + " " * (9 * 1024 * 1024) + "</root>", "exceeds the"),
     ],
 )

@@ -270,3 +270,119 @@ def test_cli_run_reports_an_unwritable_out_folder_in_one_line(tmp_path: Path,
     code = main(["run", str(jobs_file), "--out", str(blocker / "out")])
     err = capsys.readouterr().err
     assert code == 1 and err.count("\n") == 1 and str(blocker) in err and "Traceback" not in err
+
+
+# --- tree readers and tick ------------------------------------------------------------------
+
+
+def _chain_json(levels: int) -> dict[str, Any]:
+    node: dict[str, Any] = {"type": "Action", "name": "Pick the cup"}
+    for i in range(levels - 1):
+        node = {"type": "Sequence", "name": f"s{i}", "children": [node]}
+    return {"format": "localbt.tree/1", "task": "Deep", "root": node}
+
+
+def _subtree_chain(levels: int) -> str:
+    parts = ['<root BTCPP_format="4" main_tree_to_execute="T0">']
+    for i in range(levels):
+        parts.append(f'<BehaviorTree ID="T{i}"><Sequence name="s{i}"><SubTree ID="T{i + 1}"/></Sequence></BehaviorTree>')
+    parts.append(f'<BehaviorTree ID="T{levels}"><Action ID="Pick" name="Pick the cup"/></BehaviorTree></root>')
+    return "".join(parts)
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ('{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": NaN}}',
+         "NaN is not a JSON number"),
+        ('{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": -Infinity}}',
+         "-Infinity is not a JSON number"),
+        ('{"format": "localbt.tree/1", "task": "t\\ud800", "root": {"type": "Action", "name": "x"}}',
+         "lone surrogate"),
+        (json.dumps(_chain_json(300)), "nested deeper than 256 levels"),
+        ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
+    ],
+    ids=["nan", "infinity", "surrogate", "depth-cap", "json-depth"],
+)
+def test_validate_refuses_what_the_other_commands_refuse(tmp_path: Path, text: str, message: str,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "tree.json"
+    path.write_text(text, encoding="utf-8")
+    for command in (["validate", str(path)], ["export", str(path), "--to", "xml"]):
+        assert main(command) == 1
+        err = capsys.readouterr().err
+        assert message in err and err.count("\n") == 1 and str(path) in err
+
+
+def test_the_json_reader_caps_nodes_like_the_xml_reader(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from localbt.errors import FormatError
+    from localbt.formats import treejson
+
+    monkeypatch.setattr(treejson, "MAX_NODES", 50)
+    kids = [{"type": "Action", "name": f"Pick the cup {i}"} for i in range(60)]
+    doc = {"format": "localbt.tree/1", "task": "t", "root": {"type": "Sequence", "name": "s", "children": kids}}
+    with pytest.raises(FormatError, match="more than 50 nodes"):
+        treejson.loads(json.dumps(doc))
+
+
+def test_a_tree_at_the_depth_cap_validates_exports_and_ticks(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "deep.json"
+    path.write_text(json.dumps(_chain_json(256)), encoding="utf-8")
+    assert main(["validate", str(path)]) == 0
+    assert main(["export", str(path), "--to", "xml", "-o", str(tmp_path / "deep.xml")]) == 0
+    assert main(["validate", str(tmp_path / "deep.xml")]) == 0
+    assert main(["tick", str(path), "--engine", "btcpp"]) == 0
+    assert "Traceback" not in capsys.readouterr().err
+
+
+def test_a_subtree_chain_of_200_levels_is_a_one_line_error(tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "chain.xml"
+    path.write_text(_subtree_chain(200), encoding="utf-8")
+    for command in (["validate", str(path)], ["export", str(path), "--to", "json"]):
+        assert main(command) == 1
+        err = capsys.readouterr().err
+        assert "nested deeper than 256 levels after inlining subtrees" in err and err.count("\n") == 1
+    small = tmp_path / "small.xml"
+    small.write_text(_subtree_chain(60), encoding="utf-8")
+    assert main(["validate", str(small)]) == 0
+
+
+def _nested_repeats(levels: int) -> str:
+    inner = '<Action ID="Pick" name="Pick the cup"/>'
+    for _ in range(levels):
+        inner = f'<Repeat num_cycles="10">{inner}</Repeat>'
+    return f'<root BTCPP_format="4" main_tree_to_execute="M"><BehaviorTree ID="M">{inner}</BehaviorTree></root>'
+
+
+@pytest.mark.parametrize("engine", ["btcpp", "pytrees"])
+def test_one_tick_is_bounded_in_node_visits(tmp_path: Path, engine: str,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "loops.xml"
+    path.write_text(_nested_repeats(16), encoding="utf-8")
+    began = time.monotonic()
+    assert main(["tick", str(path), "--engine", engine]) == 1
+    assert time.monotonic() - began < 20
+    err = capsys.readouterr().err
+    assert "one tick could visit more than 1000000 nodes" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("engine", ["btcpp", "pytrees"])
+def test_the_trace_cap_holds_inside_one_tick(engine: str) -> None:
+    from localbt.formats.ticking import tick
+    from localbt.tree import Node, TaskTree
+
+    root = Node("Sequence", "s", tuple(Node("Action", f"Pick the cup {i}") for i in range(300)))
+    result = tick(TaskTree("Flat", root), engine=engine, max_trace=50)
+    assert len(result.trace) == 50 and result.status == "SUCCESS"
+
+
+def test_export_to_an_unwritable_place_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "deep.json"
+    path.write_text(json.dumps(_chain_json(3)), encoding="utf-8")
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["export", str(path), "--to", "xml", "-o", str(blocker / "t.xml")]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("localbt: error: ") and str(blocker) in err and err.count("\n") == 1

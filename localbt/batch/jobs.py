@@ -168,7 +168,7 @@ def read_jobs(path: str | Path) -> list[Job]:
                 )
                 continue
             except (ValueError, RecursionError) as exc:  # a 5000-digit number, nesting too deep
-                reason = "nested too deep" if isinstance(exc, RecursionError) else shown(str(exc), 120)
+                reason = "nested too deep" if isinstance(exc, RecursionError) else str(exc)[:120]
                 jobs.append(Job(f"{n:03d}-invalid", "", n, error=f"{where}: invalid JSON: {reason}"))
                 continue
             jobs.append(_job_from_mapping(obj, n, where))
@@ -203,7 +203,7 @@ def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
         try:
             obj = yaml.safe_load(yaml.serialize(item))
         except (yaml.YAMLError, ValueError, RecursionError) as exc:
-            reason = "nested too deep" if isinstance(exc, RecursionError) else shown(str(exc), 120)
+            reason = "nested too deep" if isinstance(exc, RecursionError) else str(exc)[:120]
             jobs.append(Job(f"{line:03d}-invalid", "", line, error=f"{p.name}:{line}: {reason}"))
             continue
         if isinstance(obj, str):

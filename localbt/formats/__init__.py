@@ -7,9 +7,11 @@ bounded tree both engines tick and the tick loop, so that both give the same tra
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Sized
 from dataclasses import dataclass, field
 
+from localbt.errors import ExportError
 from localbt.tree import Node
 
 
@@ -38,11 +40,55 @@ class TickResult:
 
 @dataclass(frozen=True)
 class TickLimits:
-    """How far a stub run goes: root ticks, loop iterations, recorded stub ticks."""
+    """How far a stub run goes: root ticks, loop iterations, recorded stub ticks, node visits
+    inside one root tick (loops multiply: 16 nested ``Repeat`` would visit 3**16 nodes) and
+    wall-clock seconds."""
 
     max_ticks: int = 100
     loop_limit: int = 3
     max_trace: int = 10_000
+    max_visits: int = 1_000_000
+    max_seconds: float = 30.0
+
+
+class StubTrace(list[tuple[str, str]]):
+    """The stubs' trace: records stop at ``max_trace`` or at the deadline, inside a tick too."""
+
+    def __init__(self, limits: TickLimits) -> None:
+        super().__init__()
+        self.cap = limits.max_trace
+        self.deadline = time.monotonic() + limits.max_seconds
+
+    def append(self, item: tuple[str, str]) -> None:
+        if len(self) < self.cap and time.monotonic() <= self.deadline:
+            super().append(item)
+
+
+def check_visits(root: Node, limits: TickLimits, label: str) -> None:
+    """Refuse a tick-ready tree whose one root tick could visit more than ``max_visits`` nodes.
+
+    The bound is static (a loop of n cycles visits its child n times), so it holds whatever
+    the engine does inside a tick, where no callback can stop it.
+    """
+    cap = limits.max_visits
+    done: dict[int, int] = {}
+    stack: list[tuple[Node, bool]] = [(root, False)]
+    while stack:  # post-order without recursion
+        node, expanded = stack.pop()
+        if not expanded:
+            stack.append((node, True))
+            stack.extend((c, False) for c in node.children)
+            continue
+        inner = sum(done[id(c)] for c in node.children)
+        key = _LOOP_PORTS.get(node.type)
+        if key is not None:
+            cycles = next((v for k, v in node.ports if k == key), "1")
+            inner *= max(1, int(cycles)) if cycles.strip().lstrip("-").isdigit() else limits.loop_limit
+        done[id(node)] = min(1 + inner, cap + 1)
+    if done[id(root)] > cap:
+        raise ExportError(
+            f"tree {label}: one tick could visit more than {cap} nodes (loops nested inside loops): not ticked"
+        )
 
 
 #: Ports of built-in nodes that a stub run must be able to read without a real blackboard.
@@ -97,11 +143,12 @@ def tick_root(
     """
     ticks = 0
     status = idle
+    deadline = time.monotonic() + limits.max_seconds
     try:
         while ticks < limits.max_ticks:
             status = tick_once()
             ticks += 1
-            if status != "RUNNING" or len(trace) >= limits.max_trace:
+            if status != "RUNNING" or len(trace) >= limits.max_trace or time.monotonic() > deadline:
                 break
             pause()
     finally:

@@ -26,7 +26,8 @@ from localbt.formats.btcpp_nodes import (
     is_condition_name,
 )
 from localbt.formats.xmlsafe import Element, parse
-from localbt.tree import ACTION, BUILTIN_DECORATORS, CONDITION, Category, Node, TaskTree, validate
+from localbt.tree import ACTION, BUILTIN_DECORATORS, CONDITION, MAX_DEPTH, Category, Node, TaskTree, validate
+from localbt.tree import MAX_NODES as TREE_MAX_NODES
 
 #: Attributes of a ``<SubTree>`` element that are not port remappings.
 _SUBTREE_OWN = frozenset({"ID", "name", "__shared_blackboard", "_autoremap", "__autoremap"})
@@ -35,8 +36,9 @@ _CONTROL_NAME = re.compile(
     r"(?i)sequence|fallback|selector|parallel|pipeline|recovery|roundrobin|switch"
 )
 
-#: Nodes of the main tree after inlining subtrees (a file that fans out is refused, not expanded).
-MAX_NODES = 100_000
+#: Nodes of the main tree after inlining subtrees (a file that fans out is refused, not expanded);
+#: levels are capped at ``MAX_DEPTH``, the same caps as the JSON reader's.
+MAX_NODES = TREE_MAX_NODES
 
 
 @dataclass
@@ -49,6 +51,7 @@ class _Ctx:
     shapes: dict[str, set[int]]
     notes: list[str] = field(default_factory=list)
     count: int = 0
+    depth: int = 0
 
     def note(self, el: Element, text: str) -> None:
         self.notes.append(f"line {el.line}: {text}")
@@ -139,9 +142,11 @@ def _build(el: Element, ctx: _Ctx, stack: tuple[str, ...], remap: dict[str, str]
         type_ = declared_type
     type_ = V3_RENAMES.get(type_, type_)
 
+    _deeper(ctx, el)
     children = [
         _build(child, ctx, stack, remap) for child in el.children
     ]
+    ctx.depth -= 1
     model = ctx.models.get(type_)
     if generic and tag in ("Action", "Condition"):
         leaf_kind: str | None = tag
@@ -222,7 +227,19 @@ def _inline(
     # Inlining shares one blackboard: a port "{k}" inside the subtree reads what the SubTree
     # element remaps k to in the parent ("{goal}" or a literal value).
     child_remap = {k: v for k, v in attrs if k not in _SUBTREE_OWN}
-    return _tree_root(target, ctx, (*stack, ident), child_remap)
+    _deeper(ctx, el)
+    root = _tree_root(target, ctx, (*stack, ident), child_remap)
+    ctx.depth -= 1
+    return root
+
+
+def _deeper(ctx: _Ctx, el: Element) -> None:
+    """One level down (a child or an inlined subtree); refuse past the readers' depth cap."""
+    ctx.depth += 1
+    if ctx.depth > MAX_DEPTH:
+        raise XMLImportError(
+            f"{el.where(ctx.source)}: tree nested deeper than {MAX_DEPTH} levels after inlining subtrees"
+        )
 
 
 def _tree_root(tree_el: Element, ctx: _Ctx, stack: tuple[str, ...], remap: dict[str, str]) -> Node:
@@ -313,7 +330,10 @@ def from_xml(text: str, *, source: str = "<xml>") -> TaskTree:
     for tree_el in trees.values():
         _collect_shapes(tree_el, shapes)
     ctx = _Ctx(source, version, trees, models, includes, shapes, notes)
-    node = _tree_root(trees[main], ctx, (main,), {})
+    try:
+        node = _tree_root(trees[main], ctx, (main,), {})
+    except RecursionError:  # the depth cap comes first; this is the last line of defence
+        raise XMLImportError(f"{source}: tree nested too deeply") from None
     try:
         validate(node)
     except ValidationError as exc:

@@ -6,8 +6,8 @@ stub decorators registered loads it.
 
 from __future__ import annotations
 
-from localbt.errors import ExportError
-from localbt.formats import TickLimits, TickResult, tick_ready, tick_root
+from localbt.errors import ExportError, shown
+from localbt.formats import StubTrace, TickLimits, TickResult, check_visits, tick_ready, tick_root
 from localbt.formats.btcpp_nodes import BUILTIN_LEAVES, assign_ids, is_custom
 from localbt.formats.btcpp_write import to_xml
 from localbt.tree import CONDITION, Category, TaskTree, walk
@@ -33,9 +33,10 @@ def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> Tick
         raise ExportError(f"BehaviorTree.CPP bindings (behaviortreepy) missing: {exc}") from None
 
     ready = TaskTree(task=tree.task, root=tick_ready(tree.root, limits.loop_limit))
+    check_visits(ready.root, limits, shown(tree.task))
     xml = to_xml(ready, portable=True)
     ids = assign_ids(ready.root)
-    trace: list[tuple[str, str]] = []
+    trace = StubTrace(limits)
     factory = bt.BehaviorTreeFactory()
     cond = bt.NodeStatus.SUCCESS if status_name == "SUCCESS" else bt.NodeStatus.FAILURE
     registered: set[str] = set()

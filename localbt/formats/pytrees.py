@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from localbt.errors import ExportError
-from localbt.formats import TickLimits, TickResult, tick_ready, tick_root
+from localbt.errors import ExportError, shown
+from localbt.formats import StubTrace, TickLimits, TickResult, check_visits, tick_ready, tick_root
 from localbt.formats.btcpp_nodes import portable_control
 from localbt.tree import BUILTIN_CONTROLS, CONDITION, Category, Node, TaskTree, validate
 
@@ -132,7 +132,8 @@ def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> Tick
     import py_trees
 
     ready = tick_ready(tree.root, limits.loop_limit)
-    trace: list[tuple[str, str]] = []
+    check_visits(ready, limits, shown(tree.task))
+    trace = StubTrace(limits)
     root = to_pytrees(ready, condition_status=condition_status, trace=trace)
     engine = py_trees.trees.BehaviourTree(root)
 

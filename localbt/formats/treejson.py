@@ -13,11 +13,11 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from localbt.errors import FormatError, ParseError
+from localbt.errors import FormatError, ParseError, shown
 from localbt.files import TextFileKind, atomic_write_text, read_text_file
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
-from localbt.tree import Category, Node, SourceRef, TaskTree, child_segment, validate
+from localbt.tree import MAX_DEPTH, MAX_NODES, Category, Node, SourceRef, TaskTree, child_segment, validate
 
 FORMAT = "localbt.tree/1"
 
@@ -115,12 +115,15 @@ def _segment(obj: Any, index: int) -> str:
     return name if isinstance(name, str) and name else f"#{index}"
 
 
-def _node(obj: Any, path: str, where: str, depth: int) -> Node:
+def _node(obj: Any, path: str, where: str, depth: int, count: list[int]) -> Node:
     here = f"{where}: {path}"
     if not isinstance(obj, dict):
         raise FormatError(f"{here}: a node must be an object, not {type(obj).__name__}")
-    if depth > 1000:
-        raise FormatError(f"{here}: tree is nested deeper than 1000 levels")
+    if depth >= MAX_DEPTH:
+        raise FormatError(f"{where}: tree is nested deeper than {MAX_DEPTH} levels")
+    count[0] += 1
+    if count[0] > MAX_NODES:
+        raise FormatError(f"{where}: more than {MAX_NODES} nodes")
     type_ = _str(obj, "type", here)
     name = _str(obj, "name", here)
     assert type_ is not None and name is not None
@@ -150,7 +153,7 @@ def _node(obj: Any, path: str, where: str, depth: int) -> Node:
         if not isinstance(raw_children, list):
             raise FormatError(f"{here}: 'children' must be a list")
         for i, child in enumerate(raw_children, 1):
-            children.append(_node(child, f"{path}/{_segment(child, i)}", where, depth + 1))
+            children.append(_node(child, f"{path}/{_segment(child, i)}", where, depth + 1, count))
     extra = {k: v for k, v in obj.items() if k not in _NODE_KEYS}
     return Node(type_, name, tuple(children), node_id, tuple(ports), category, extra)
 
@@ -182,7 +185,7 @@ def from_obj(doc: Any, *, source: str = "<string>") -> TaskTree:
         src_task = _str(raw_source, "task", where)
         assert src_id is not None and src_task is not None
         ref = SourceRef(src_id, src_task, None if score is None else float(score))
-    root = _node(doc["root"], "root", source, 0)
+    root = _node(doc["root"], "root", source, 0, [0])
     extra = {k: v for k, v in doc.items() if k not in _DOC_KEYS}
     tree = TaskTree(
         task=task,
@@ -205,13 +208,26 @@ def loads(text: str, *, source: str = "<string>") -> TaskTree:
     if len(text) > MAX_BYTES:
         raise FormatError(f"{source}: {len(text)} characters is too large for a tree document")
     try:
-        doc = json.loads(text)
+        doc = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as exc:
         raise ParseError(f"invalid JSON: {exc.msg}", source=source, line=exc.lineno,
                          column=exc.colno) from None
     except RecursionError:
         raise FormatError(f"{source}: JSON nested too deeply") from None
+    except ValueError as exc:  # NaN/Infinity (refused below), a 5000-digit number
+        raise FormatError(f"{source}: invalid JSON: {str(exc)[:120]}") from None
+    try:
+        json.dumps(doc, ensure_ascii=False).encode("utf-8")
+    except RecursionError:
+        raise FormatError(f"{source}: JSON nested too deeply") from None
+    except UnicodeEncodeError:
+        raise FormatError(f"{source}: invalid JSON: a \\u escape is a lone surrogate, not text") from None
     return from_obj(doc, source=source)
+
+
+def _no_constant(name: str) -> Any:
+    """JSON has no NaN or Infinity; Python's reader would take them and the writers then fail."""
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def looks_like_xml(path: str | os.PathLike[str], text: str) -> bool:

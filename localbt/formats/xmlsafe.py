@@ -13,9 +13,11 @@ from dataclasses import dataclass, field
 from xml.parsers import expat
 
 from localbt.errors import XMLImportError
+from localbt.tree import MAX_DEPTH as TREE_DEPTH
 
 MAX_CHARS = 8 * 1024 * 1024
-MAX_DEPTH = 256
+#: The tree levels every reader accepts, plus ``<root>`` and ``<BehaviorTree>``.
+MAX_DEPTH = TREE_DEPTH + 2
 MAX_ELEMENTS = 200_000
 
 
