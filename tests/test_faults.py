@@ -386,3 +386,59 @@ def test_export_to_an_unwritable_place_is_one_line(tmp_path: Path, capsys: pytes
     assert main(["export", str(path), "--to", "xml", "-o", str(blocker / "t.xml")]) == 1
     err = capsys.readouterr().err
     assert err.startswith("localbt: error: ") and str(blocker) in err and err.count("\n") == 1
+
+
+# --- knowledge base and caches --------------------------------------------------------------
+
+KB_SOURCE = Path(__file__).resolve().parents[1] / "kb"
+
+
+def test_kb_add_refuses_an_id_another_file_holds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    kb = tmp_path / "kb"
+    kb.mkdir()
+    doc = json.loads((KB_SOURCE / "tea-making.json").read_text(encoding="utf-8"))
+    (kb / "renamed.json").write_text(json.dumps(doc), encoding="utf-8")
+    new = tmp_path / "new.json"
+    new.write_text(json.dumps(doc), encoding="utf-8")
+    for extra in ([], ["--force"]):
+        assert main(["kb", "add", str(new), "--kb", str(kb), "--id", doc["id"], *extra]) == 1
+        err = capsys.readouterr().err
+        assert f"{kb / 'renamed.json'}: already holds entry id" in err and err.count("\n") == 1
+    assert sorted(p.name for p in kb.iterdir()) == ["renamed.json"]
+    assert main(["kb", "list", "--kb", str(kb)]) == 0
+
+
+def test_kb_search_queries_file_not_utf8_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    queries = tmp_path / "q.txt"
+    queries.write_bytes(b"make tea\nbad \xff line\n")
+    assert main(["kb", "search", "--queries", str(queries)]) == 1
+    err = capsys.readouterr().err
+    assert f"queries file {queries}:2: not UTF-8 (byte 0xff)" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("content", ["[1]", '{"x": 1}', "7", "{"])
+def test_a_cache_file_that_is_not_an_object_is_no_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                        content: str) -> None:
+    from localbt.kb import index as kbindex
+    from localbt.llm import presets
+
+    monkeypatch.setenv("LOCALBT_CACHE", str(tmp_path / "cache"))
+    stamps = tmp_path / "cache" / "models" / "verified.json"
+    stamps.parent.mkdir(parents=True)
+    stamps.write_text(content, encoding="utf-8")
+    model = tmp_path / "m.gguf"
+    model.write_bytes(b"GGUF" + b"\0" * 100)
+    assert presets.file_sha256(model) == presets.sha256_file(model)
+    (tmp_path / kbindex.MANIFEST).write_text(content, encoding="utf-8")
+    assert not kbindex.is_fresh(kbindex.read_manifest(tmp_path), {"format": kbindex.MANIFEST_FORMAT})
+    assert kbindex.load(tmp_path, {"format": kbindex.MANIFEST_FORMAT}) is None
+
+
+def test_identifier_splitting_is_linear() -> None:
+    from localbt.kb.embedding import humanize, split_identifier, xml_comments
+
+    assert split_identifier("HTTPServerIsUp2Go") == ["HTTP", "Server", "Is", "Up2", "Go"]
+    began = time.monotonic()
+    humanize("A" * 200_000)
+    xml_comments("<!--" * 200_000)
+    assert time.monotonic() - began < 5

@@ -14,6 +14,7 @@ import click
 from localbt.commands.options import kb_option
 from localbt.config import default_kb_dir
 from localbt.errors import KBError, UsageError
+from localbt.files import TextFileKind, read_text_file
 from localbt.formats.phasestep import render_tree
 from localbt.formats.treejson import read_tree
 from localbt.kb import index as kbindex
@@ -21,6 +22,13 @@ from localbt.kb.importer import import_paths, slugify
 from localbt.kb.retrieve import Retriever, get_retriever
 from localbt.kb.store import dumps_entry, load_kb, save_entry
 from localbt.tree import actions
+
+#: A ``kb search --queries`` file: one query a line, UTF-8.
+QUERIES_FILE = TextFileKind(
+    missing="queries file {path} does not exist",
+    not_utf8="queries file {path}:{line}: not UTF-8 (byte 0x{byte:02x})",
+    error=UsageError,
+)
 
 _FORMAT = click.option(
     "--format", "fmt", type=click.Choice(["text", "json"]), default="text", show_default=True
@@ -124,7 +132,7 @@ def search(
     if (query is None) == (queries_file is None):
         raise UsageError("kb search: give either QUERY or --queries FILE, not both or neither")
     if queries_file is not None:
-        lines = queries_file.read_text(encoding="utf-8").splitlines()
+        lines = read_text_file(queries_file, QUERIES_FILE).splitlines()
         queries = [q.strip() for q in lines if q.strip()]
         if not queries:
             raise UsageError(f"{queries_file}: no queries (one query a line)")

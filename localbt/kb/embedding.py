@@ -75,14 +75,62 @@ STOPWORDS: frozenset[str] = frozenset(
 )
 
 _IDENT = re.compile(r"[A-Za-z][A-Za-z0-9_]*|\d+(?:\.\d+)?")
-_CAMEL = re.compile(r"([a-z0-9])([A-Z])|([A-Z]+)([A-Z][a-z])")
-_COMMENT = re.compile(r"<!--(.*?)-->", re.S)
+_SEPARATORS = re.compile(r"[\s_\-]+")
+
+
+def _is_upper(c: str) -> bool:
+    return "A" <= c <= "Z"
+
+
+def _is_lower(c: str) -> bool:
+    return "a" <= c <= "z"
+
+
+def _camel_spaced(text: str) -> str:
+    """A space at every camel-case boundary (``aB`` -> ``a B``, ``HTTPServer`` -> ``HTTP Server``).
+
+    One pass, linear in the text: a backtracking regex took quadratic time on a run of capitals
+    (40k capitals, 25 s). Boundaries are found left to right without overlap.
+    """
+    n = len(text)
+    run_end = [0] * (n + 1)  # run_end[i]: where the run of capitals starting at i ends
+    run_end[n] = n
+    for i in range(n - 1, -1, -1):
+        run_end[i] = run_end[i + 1] if _is_upper(text[i]) else i
+    out: list[str] = []
+    i = 0
+    while i < n:
+        c = text[i]
+        if (_is_lower(c) or "0" <= c <= "9") and i + 1 < n and _is_upper(text[i + 1]):
+            out.append(f"{c} {text[i + 1]}")
+            i += 2
+            continue
+        end = run_end[i]
+        if end - i >= 2 and end < n and _is_lower(text[end]):
+            out.append(f"{text[i:end - 1]} {text[end - 1:end + 1]}")
+            i = end + 1
+            continue
+        out.append(c)
+        i += 1
+    return "".join(out)
+
+
+def xml_comments(text: str) -> list[str]:
+    """The text of every ``<!-- ... -->`` in ``text``, in one linear pass."""
+    found: list[str] = []
+    i = 0
+    while (start := text.find("<!--", i)) >= 0:
+        end = text.find("-->", start + 4)
+        if end < 0:
+            break
+        found.append(text[start + 4:end])
+        i = end + 3
+    return found
 
 
 def split_identifier(text: str) -> list[str]:
     """``ComputePathToPose`` -> [Compute, Path, To, Pose]; ``is_ok`` -> [is, ok]."""
-    spaced = _CAMEL.sub(lambda m: f"{m.group(1) or m.group(3)} {m.group(2) or m.group(4)}", text)
-    return [p for p in re.split(r"[\s_\-]+", spaced) if p]
+    return [p for p in _SEPARATORS.split(_camel_spaced(text)) if p]
 
 
 def humanize(identifier: str) -> str:
@@ -154,7 +202,7 @@ def full_root(tree: TaskTree) -> tuple[Node, list[str]]:
     """The tree to embed and its XML comments: the kept BehaviorTree.CPP original if any."""
     xml = tree.extra.get("btcpp_xml") if tree.extra else None
     if isinstance(xml, str) and xml.strip():
-        comments = [c.strip() for c in _COMMENT.findall(xml) if c.strip()]
+        comments = [c.strip() for c in xml_comments(xml) if c.strip()]
         return from_xml(xml, source=f"kb entry {tree.id}").root, comments
     return tree.root, []
 

@@ -20,14 +20,13 @@ retrieval embeds the full tree and ``localbt export`` can give the original back
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from localbt.errors import KBError, LocalBTError
 from localbt.formats.btcpp_read import from_xml
-from localbt.kb.embedding import humanize, split_identifier
+from localbt.kb.embedding import humanize, split_identifier, xml_comments
 from localbt.kb.store import ID_PATTERN
 from localbt.text import slug
 from localbt.tree import CONDITION, Category, Node, TaskTree, three_layer
@@ -39,7 +38,6 @@ DEFAULT_DOMAIN = "imported"
 #: Main-tree names that say nothing about the task; the file name is used instead.
 GENERIC_TASKS = frozenset({"maintree", "main", "behaviortree", "tree", "root", "untitled"})
 
-_COMMENT = re.compile(r"<!--(.*?)-->", re.S)
 
 
 @dataclass
@@ -141,7 +139,7 @@ def import_xml(
         task = humanize(entry_id.replace("-", "_"))
     else:
         task = humanize(name)
-    comments = [" ".join(c.split()) for c in _COMMENT.findall(text) if c.strip()]
+    comments = [" ".join(c.split()) for c in xml_comments(text) if c.strip()]
     phases = summarize_phases(full.root)
     if not phases:
         raise KBError(f"{source}: the tree has no leaves to turn into steps")

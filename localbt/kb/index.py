@@ -131,10 +131,12 @@ def expected_manifest(
 
 
 def read_manifest(folder: Path) -> dict[str, Any] | None:
+    """The cached index's manifest; anything but a JSON object (``[1]``, garbage) means no cache."""
     try:
-        return json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
         return None
+    return data if isinstance(data, dict) else None
 
 
 def is_fresh(manifest: dict[str, Any] | None, expected: dict[str, Any]) -> bool:
@@ -163,5 +165,5 @@ def load(folder: Path, expected: dict[str, Any]) -> VectorIndex | None:
         data = (folder / INDEX_FILE).read_bytes()
         kind = str(manifest.get("kind", "flat"))
         return VectorIndex.from_bytes(data, list(manifest["ids"]), kind)
-    except (OSError, RuntimeError, KBError, KeyError):
+    except (OSError, RuntimeError, KBError, KeyError, TypeError, ValueError):
         return None

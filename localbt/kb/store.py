@@ -14,13 +14,14 @@ under the extra key ``"full_tree"`` (see ``localbt.kb.importer``).
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from localbt.config import default_kb_dir
-from localbt.errors import KBError, LocalBTError
+from localbt.errors import KBError, LocalBTError, shown
 from localbt.files import atomic_write_text
 from localbt.formats import treejson
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
@@ -196,6 +197,22 @@ def _loads_tree(text: str, source: str) -> TaskTree:
 # --- writing --------------------------------------------------------------------------------
 
 
+def _file_holding(folder: Path, entry_id: str, *, besides: Path) -> Path | None:
+    """Another entry file of ``folder`` whose id is ``entry_id`` (two would break every load)."""
+    if not folder.is_dir():
+        return None
+    for file in sorted(folder.glob("*.json")):
+        if file == besides or file.name.startswith(".") or not file.is_file():
+            continue
+        try:
+            data = json.loads(file.read_text(encoding="utf-8"))
+        except (OSError, ValueError, RecursionError):
+            continue
+        if isinstance(data, dict) and data.get("id") == entry_id:
+            return file
+    return None
+
+
 def dumps_entry(tree: TaskTree) -> str:
     """The canonical file text of an entry (the shared JSON writer, one trailing newline)."""
     text = treejson.dumps(tree)
@@ -208,7 +225,10 @@ def save_entry(folder: str | Path, tree: TaskTree, *, overwrite: bool = False) -
         raise KBError(f"entry for task {tree.task!r} has no id")
     target = Path(folder) / f"{tree.id}.json"
     if target.exists() and not overwrite:
-        raise KBError(f"{target}: entry {tree.id!r} already exists (use --force to replace it)")
+        raise KBError(f"{target}: entry {shown(tree.id)} already exists (use --force to replace it)")
+    holder = _file_holding(Path(folder), tree.id, besides=target)
+    if holder is not None:
+        raise KBError(f"{holder}: already holds entry id {shown(tree.id)}; choose another --id or remove that file")
     text = dumps_entry(tree)
     parse_entry(text, target)  # refuse to write what load_kb would refuse to read
     return atomic_write_text(target, text)

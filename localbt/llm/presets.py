@@ -174,10 +174,12 @@ def _stamp_file() -> Path:
 
 
 def _stamps() -> dict[str, Any]:
+    """The remembered digests; a cache file that is not a JSON object is an empty cache."""
     try:
-        return dict(json.loads(_stamp_file().read_text(encoding="utf-8")))
-    except (FileNotFoundError, json.JSONDecodeError, ValueError):
+        data = json.loads(_stamp_file().read_text(encoding="utf-8"))
+    except (OSError, ValueError, RecursionError):
         return {}
+    return {k: v for k, v in data.items() if isinstance(v, dict)} if isinstance(data, dict) else {}
 
 
 def _key(path: Path) -> tuple[str, list[int]]:
