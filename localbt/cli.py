@@ -16,10 +16,14 @@ from localbt.config import VERSION
 from localbt.errors import LocalBTError
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(context_settings={"help_option_names": ["-h", "--help"]},
+             invoke_without_command=True)
 @click.version_option(VERSION, prog_name="localbt")
-def cli() -> None:
+@click.pass_context
+def cli(ctx: click.Context) -> None:
     """Turn a one-line robot task into a complete, executable behavior tree, offline."""
+    if ctx.invoked_subcommand is None:  # ``localbt`` alone: the usage, and success
+        click.echo(ctx.get_help())
 
 
 for _command in COMMANDS:

@@ -11,6 +11,8 @@ retriever, so a batch of many jobs loads every model file once.
 from __future__ import annotations
 
 import os
+import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -45,6 +47,9 @@ SCORE_DIGITS = 4
 #: tree (and any copy of it under another id) still leaves ``best_of`` sources.
 HOLDOUT_MARGIN = 8
 
+#: Receives progress as one line at a time (``localbt generate`` prints them on stderr).
+ProgressHook = Callable[[str], None]
+
 
 @dataclass
 class GenerationResult:
@@ -67,12 +72,26 @@ class FragmentResult:
     candidates: list[dict[str, Any]] = field(default_factory=list)
 
 
+def _call_reporter(progress: ProgressHook, first: int) -> Callable[[CallRecord], None]:
+    """A decoder hook that numbers the calls from this pipeline on and reports each one."""
+    count = first
+
+    def report(call: CallRecord) -> None:
+        nonlocal count
+        count += 1
+        progress(f"LLM call {count - first}: {call.purpose} ({call.completion_tokens} tokens, "
+                 f"{call.seconds:.1f} s)")
+
+    return report
+
+
 class Pipeline:
     """One model, one knowledge base, one set of settings; ``generate`` is called per task.
 
     ``holdout`` leaves out of retrieval every KB entry whose task is the target itself, so that
     generation is measured on tasks the KB does not hold (``localbt eval --holdout``); a source
-    named with ``source=`` is used as it is.
+    named with ``source=`` is used as it is. ``progress`` hears of the model load and of every
+    LLM call (its purpose and seconds) as they happen.
     """
 
     def __init__(
@@ -86,12 +105,17 @@ class Pipeline:
         best_of: int = DEFAULT_BEST_OF,
         expand: str = DEFAULT_EXPAND,
         holdout: bool = False,
+        progress: ProgressHook | None = None,
     ) -> None:
         if best_of < 1:
             raise UsageError(f"best-of must be at least 1, got {best_of}")
         if decoder is None:
-
+            began = time.monotonic()
             decoder = presets.load_decoder(model, threads=threads)
+            if progress is not None:  # after the load, so that a bad model is the only line
+                progress(f"model {decoder.model_id} loaded ({time.monotonic() - began:.1f} s)")
+        # The decoder is shared process-wide: a pipeline without progress silences it.
+        decoder.on_call = None if progress is None else _call_reporter(progress, len(decoder.calls))
         self.decoder = decoder
         self.model = model
         self.kb_dir = Path(kb_dir) if kb_dir is not None else None

@@ -159,3 +159,22 @@ def test_cli_options_reach_every_job_and_a_job_overrides_them(
     batch_wide = {"source": "wheel-assembly", "phases": MAX_PHASES, "expand": "none"}
     assert gen.seen == [("Desktop assembly", batch_wide), ("Make tea", {**batch_wide, "phases": 2})]
     assert models == ["mine", "other"]
+
+
+def test_cli_json_summary_and_quiet(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from localbt.cli import main
+
+    monkeypatch.setattr("localbt.pipeline.Pipeline", lambda **kw: ScriptedGenerator())
+    jobs_file = tmp_path / "jobs.txt"
+    jobs_file.write_text("Desktop assembly\nMake tea\n", encoding="utf-8")
+    out = tmp_path / "out"
+    assert main(["run", str(jobs_file), "--out", str(out), "--format", "json", "--quiet"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    assert captured.out == (out / "summary.json").read_text(encoding="utf-8")
+    assert json.loads(captured.out)["ok"] == 2
+    assert main(["run", str(jobs_file), "--out", str(tmp_path / "again")]) == 0
+    captured = capsys.readouterr()
+    assert "[2/2]" in captured.err and captured.out.startswith("id ")

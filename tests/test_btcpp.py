@@ -242,7 +242,8 @@ def test_subtree_fan_out_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
         ('<root BTCPP_format="5"/>', "BTCPP_format='5' is not 3 or 4"),
         ("<root/>", "no <BehaviorTree>"),
         ('<root><BehaviorTree ID="A"><X/></BehaviorTree><BehaviorTree ID="B"><Y/></BehaviorTree>'
-         "</root>", "2 trees and no main_tree_to_execute"),
+         "</root>", "2 trees, no main_tree_to_execute and 2 uncalled trees: choose one with "
+         "--tree (A, B)"),
         ('<root><BehaviorTree ID="M"><Sequence><Action ID="a"><B/></Action></Sequence>'
          "</BehaviorTree></root>", "'a' is a Action (a leaf) but has 1 children"),
         ('<root><BehaviorTree ID="M"><A/><B/></BehaviorTree></root>', "exactly one root node"),

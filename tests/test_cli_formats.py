@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 import os
 import shutil
@@ -140,3 +141,103 @@ def test_real_process(files) -> None:  # type: ignore[no-untyped-def]
     assert missing.returncode == 1
     assert missing.stderr == "localbt: error: nothere.json: no such file\n"
     assert "Traceback" not in missing.stderr
+
+
+TWO_TREES = """<root BTCPP_format="4">
+  <BehaviorTree ID="GraspObject">
+    <Sequence>
+      <OpenGripper/>
+      <CloseGripper/>
+    </Sequence>
+  </BehaviorTree>
+  <BehaviorTree ID="Main">
+    <Sequence>
+      <ApproachObject/>
+      <SubTree ID="GraspObject"/>
+    </Sequence>
+  </BehaviorTree>
+</root>
+"""
+
+
+def _stdin(monkeypatch: pytest.MonkeyPatch, text: str) -> None:
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(text.encode("utf-8"))))
+
+
+def test_dash_reads_stdin_and_writes_stdout(files, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    _stdin(monkeypatch, files["json"].read_text())
+    assert main(["export", "-", "--to", "xml", "-o", "-"]) == 0
+    xml = capsys.readouterr().out
+    assert load_in_btcpp(xml) == "SUCCESS"
+    _stdin(monkeypatch, xml)  # XML told apart from JSON by content
+    assert main(["validate", "-"]) == 0
+    assert capsys.readouterr().out == "<stdin>: OK (BehaviorTree.CPP XML, 8 nodes, depth 4)\n"
+    _stdin(monkeypatch, xml)
+    assert main(["tick", "-"]) == 0
+    assert capsys.readouterr().out.splitlines()[-1] == "SUCCESS after 1 tick"
+    _stdin(monkeypatch, "{not json")
+    assert main(["validate", "-"]) == 1
+    assert capsys.readouterr().err.startswith("localbt: error: <stdin>:1:")
+
+
+def test_validate_and_tick_as_json(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["validate", str(files["nav"]), "--format", "json"]) == 0
+    assert json.loads(capsys.readouterr().out) == {
+        "file": str(files["nav"]), "ok": True, "format": "BehaviorTree.CPP XML", "nodes": 4,
+        "depth": 3, "repairs": []}
+    assert main(["tick", str(files["json"]), "--format", "json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert (doc["engine"], doc["status"], doc["ticks"], doc["complete"]) == ("pytrees", "SUCCESS", 1, True)
+    assert doc["trace"][1] == {"node": "if reaches desired location", "status": "FAILURE"}
+    assert len(doc["trace"]) == 4
+
+
+def test_several_trees_without_main(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    two = files["dir"] / "two.xml"
+    two.write_text(TWO_TREES)
+    # No main_tree_to_execute: the tree that no other tree calls.
+    assert main(["tick", str(two)]) == 0
+    assert capsys.readouterr().out.splitlines()[:3] == [
+        "SUCCESS  ApproachObject", "SUCCESS  OpenGripper", "SUCCESS  CloseGripper"]
+    assert main(["validate", str(two), "--tree", "GraspObject"]) == 0
+    assert capsys.readouterr().out == f"{two}: OK (BehaviorTree.CPP XML, 3 nodes, depth 2)\n"
+    assert main(["export", str(two), "--tree", "GraspObject", "--to", "ascii"]) == 0
+    assert "ApproachObject" not in capsys.readouterr().out
+    assert main(["validate", str(two), "--tree", "Nope"]) == 1
+    assert capsys.readouterr().err == (
+        f"localbt: error: {two}: no BehaviorTree 'Nope' (trees: GraspObject, Main)\n")
+    both = files["dir"] / "both.xml"
+    both.write_text(TWO_TREES.replace('<SubTree ID="GraspObject"/>', "<CloseGripper/>"))
+    assert main(["validate", str(both)]) == 1
+    assert capsys.readouterr().err == (
+        f"localbt: error: {both}: 2 trees, no main_tree_to_execute and 2 uncalled trees: "
+        "choose one with --tree (GraspObject, Main)\n")
+    assert main(["validate", str(files["json"]), "--tree", "Main"]) == 1
+    assert "--tree 'Main' only applies to BehaviorTree.CPP XML" in capsys.readouterr().err
+
+
+def test_bare_localbt_prints_usage(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main([]) == 0
+    captured = capsys.readouterr()
+    assert captured.out.startswith("Usage: localbt [OPTIONS] [COMMAND]")
+    assert "generate" in captured.out and captured.err == ""
+
+
+def test_models_list_as_json(capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["models", "list", "--format", "json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["default"] for r in rows].count(True) == 1
+    assert {"gemma-3-270m", "smollm2-135m"} <= {r["name"] for r in rows if r["preset"]}
+    assert main(["models", "list"]) == 0
+    table = capsys.readouterr().out
+    assert all(r["name"] in table for r in rows)
+
+
+def test_pipe_between_real_processes(files) -> None:  # type: ignore[no-untyped-def]
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    first = subprocess.run([sys.executable, "-m", "localbt", "export", str(files["nav"]), "--to", "json"],
+                           capture_output=True, env=env, timeout=120, check=True)
+    second = subprocess.run([sys.executable, "-m", "localbt", "export", "-", "--to", "xml"],
+                            input=first.stdout, capture_output=True, env=env, timeout=120)
+    assert second.returncode == 0, second.stderr
+    assert b"<PipelineSequence" in second.stdout and b"ComputePathToPose" in second.stdout

@@ -83,6 +83,21 @@ def test_ascii_default_and_verbose_on_stderr(fake: FakeDecoder, capsys: pytest.C
     assert "Target Task: Desktop assembly" in captured.err and "Source Task" not in captured.out
 
 
+def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
+    args = ["generate", "Projector manufacturing assembly", "--format", "json", "--best-of", "2",
+            "--expand", "none"]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    lines = captured.err.splitlines()
+    assert lines[0].startswith("localbt: model fake-model loaded (") and lines[0].endswith(" s)")
+    assert [line.split(" (")[0] for line in lines[1:]] == [
+        "localbt: LLM call 1: phase-step", "localbt: LLM call 2: phase-step"]
+    assert lines[1].endswith(f"({fake.calls[0].completion_tokens} tokens, 0.0 s)")
+    assert main([*args, "--quiet"]) == 0
+    quiet = capsys.readouterr()
+    assert quiet.err == "" and quiet.out == captured.out  # stdout is the same either way
+
+
 def test_out_writes_files(fake: FakeDecoder, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "o"
     assert main(["generate", "Desktop assembly", "--out", str(out), "--best-of", "1", "--expand", "none"]) == 0
@@ -107,9 +122,10 @@ def test_bad_input_one_line_no_traceback(
     fake: FakeDecoder, capsys: pytest.CaptureFixture[str], args: list[str], message: str, code: int
 ) -> None:
     assert main(args) == code
-    err = capsys.readouterr().err
-    assert err.startswith("localbt: error: ") and message in err
-    assert err.count("\n") == 1 and "Traceback" not in err
+    *progress, error = capsys.readouterr().err.splitlines()
+    assert error.startswith("localbt: error: ") and message in error
+    assert all(line.startswith("localbt: model fake-model loaded (") for line in progress)
+    assert len(progress) <= 1 and "Traceback" not in error
 
 
 def test_task_with_newlines_and_headers(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:

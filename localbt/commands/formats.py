@@ -1,11 +1,13 @@
 """``localbt export``, ``tick`` and ``validate``: the tree formats on the command line.
 
 TREE is a ``tree.json`` (``localbt.tree/1``) or a BehaviorTree.CPP XML file (v3 or v4), told apart
-by extension, else by content.
+by extension, else by content; ``-`` reads standard input, so ``localbt generate ... --format json
+| localbt export - --to xml`` works. ``--tree ID`` picks one tree of an XML file with several.
 """
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -16,12 +18,44 @@ from localbt.files import atomic_write_bytes, atomic_write_text, read_text_file
 from localbt.formats.dispatch import render
 from localbt.formats.ticking import ENGINES
 from localbt.formats.ticking import tick as run_tick
-from localbt.formats.treejson import TREE_FILE, looks_like_xml, read_tree
-from localbt.tree import depth, walk
+from localbt.formats.treejson import TREE_FILE, looks_like_xml, parse_tree
+from localbt.tree import TaskTree, depth, walk
 
 FORMATS = ("json", "xml", "txt", "ascii", "dot", "svg", "png")
 _BY_SUFFIX = {".json": "json", ".xml": "xml", ".txt": "txt", ".dot": "dot", ".gv": "dot",
               ".svg": "svg", ".png": "png"}
+#: The name that stands for standard input (TREE) and standard output (``-o``).
+STDIO = "-"
+#: How standard input is named in messages.
+STDIN_SOURCE = "<stdin>"
+
+_tree_option = click.option(
+    "--tree", "tree_id", default=None, metavar="ID",
+    help="XML with several trees: import this BehaviorTree (default: main_tree_to_execute, "
+         "else the tree no other tree calls).")
+_json_format_option = click.option(
+    "--format", "out_fmt", type=click.Choice(["text", "json"]), default="text",
+    show_default=True, help="Plain lines, or one JSON object.")
+
+
+def _source(path: Path) -> tuple[str, str]:
+    """(text, source name) of TREE: the file, or standard input for ``-``."""
+    if str(path) != STDIO:
+        return read_text_file(path, TREE_FILE), str(path)
+    data = sys.stdin.buffer.read(TREE_FILE.max_bytes + 1)
+    if TREE_FILE.max_bytes is not None and len(data) > TREE_FILE.max_bytes:
+        raise UsageError(f"{STDIN_SOURCE}: more than {TREE_FILE.max_bytes} bytes is too large for "
+                         "a tree file")
+    try:
+        return data.decode("utf-8-sig"), STDIN_SOURCE
+    except UnicodeDecodeError as exc:
+        raise UsageError(f"{STDIN_SOURCE}: not UTF-8 at byte {exc.start}") from None
+
+
+def _read(path: Path, tree_id: str | None) -> tuple[TaskTree, str, str]:
+    """(tree, source name, text) of TREE."""
+    text, source = _source(path)
+    return parse_tree(text, source=source, tree=tree_id), source, text
 
 
 @click.command("export")
@@ -29,18 +63,23 @@ _BY_SUFFIX = {".json": "json", ".xml": "xml", ".txt": "txt", ".dot": "dot", ".gv
 @click.option("--to", "fmt", type=click.Choice(FORMATS), default=None,
               help="Output format (default: from the -o file's extension).")
 @click.option("-o", "--output", type=click.Path(path_type=Path, dir_okay=False), default=None,
-              help="Write here (atomically) instead of standard output.")
+              help="Write here (atomically) instead of standard output ('-': standard output).")
 @click.option("--portable", is_flag=True,
               help="xml: map custom nodes to built-ins so a stock BehaviorTree.CPP loads the file.")
-def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool) -> None:
+@_tree_option
+def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool,
+           tree_id: str | None) -> None:
     """Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg or png."""
+    if output is not None and str(output) == STDIO:
+        output = None
     if fmt is None:
         fmt = _BY_SUFFIX.get(output.suffix.lower()) if output is not None else None
         if fmt is None:
             raise UsageError("say which format with --to (json, xml, txt, ascii, dot, svg, png)")
     if portable and fmt != "xml":
         raise UsageError("--portable only applies to --to xml")
-    result = render(read_tree(tree_path), fmt, portable=portable)
+    tree = _read(tree_path, tree_id)[0]
+    result = render(tree, fmt, portable=portable)
     if output is not None:
         if isinstance(result, bytes):
             atomic_write_bytes(output, result)
@@ -63,23 +102,38 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
               default="failure", show_default=True, help="What every stub Condition returns.")
 @click.option("--max-ticks", type=click.IntRange(1, 100_000), default=100, show_default=True,
               help="Stop ticking the root after this many ticks.")
-def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int) -> None:
+@_tree_option
+@_json_format_option
+def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
+         tree_id: str | None, out_fmt: str) -> None:
     """Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order."""
-    tree = read_tree(tree_path)
+    tree = _read(tree_path, tree_id)[0]
     result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
                       max_ticks=max_ticks)
+    if out_fmt == "json":
+        click.echo(json.dumps({
+            "engine": result.engine, "status": result.status, "ticks": result.ticks,
+            "complete": result.complete,
+            "trace": [{"node": name, "status": status} for name, status in result.trace],
+        }, indent=2))
+        return
     for line in result.lines():
         click.echo(line)
 
 
 @click.command("validate")
 @click.argument("file_path", metavar="FILE", type=click.Path(path_type=Path, dir_okay=False))
-def validate(file_path: Path) -> None:
+@_tree_option
+@_json_format_option
+def validate(file_path: Path, tree_id: str | None, out_fmt: str) -> None:
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
-    tree = read_tree(file_path)
-    is_xml = looks_like_xml(file_path, read_text_file(file_path, TREE_FILE))
-    kind = "BehaviorTree.CPP XML" if is_xml else "localbt.tree/1"
+    tree, source, text = _read(file_path, tree_id)
+    kind = "BehaviorTree.CPP XML" if looks_like_xml(source, text) else "localbt.tree/1"
     nodes = sum(1 for _ in walk(tree.root))
-    notes = tree.extra.get("import_notes") or []
+    notes = list(tree.extra.get("import_notes") or [])
+    if out_fmt == "json":
+        click.echo(json.dumps({"file": source, "ok": True, "format": kind, "nodes": nodes,
+                               "depth": depth(tree.root), "repairs": notes}, indent=2))
+        return
     repaired = f", {len(notes)} repair{'s' if len(notes) != 1 else ''}" if notes else ""
-    click.echo(f"{file_path}: OK ({kind}, {nodes} nodes, depth {depth(tree.root)}{repaired})")
+    click.echo(f"{source}: OK ({kind}, {nodes} nodes, depth {depth(tree.root)}{repaired})")

@@ -8,7 +8,14 @@ from typing import Any
 import click
 
 from localbt.batch.runner import write_job_files
-from localbt.commands.options import best_of_option, generation_options, kb_option, threads_option
+from localbt.commands.options import (
+    best_of_option,
+    generation_options,
+    kb_option,
+    quiet_option,
+    stderr_progress,
+    threads_option,
+)
 from localbt.config import force_offline
 from localbt.formats.dispatch import render_text
 from localbt.pipeline import DEFAULT_BEST_OF, Pipeline
@@ -41,6 +48,7 @@ def _show_call(i: int, call) -> None:  # type: ignore[no-untyped-def]
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also write tree.json, tree.xml, tree.txt and calls.jsonl into this folder.")
 @click.option("--verbose", is_flag=True, help="Show every LLM call (prompt, output, tokens).")
+@quiet_option
 @threads_option
 @kb_option
 def generate(
@@ -51,6 +59,7 @@ def generate(
     fmt: str,
     out_dir: Path | None,
     verbose: bool,
+    quiet: bool,
     threads: int | None,
     kb_dir: Path | None,
 ) -> None:
@@ -58,7 +67,8 @@ def generate(
     force_offline()
     parse_task(task)  # refuse a bad task before loading a model
     pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads,
-                        best_of=best_of or DEFAULT_BEST_OF)
+                        best_of=best_of or DEFAULT_BEST_OF,
+                        progress=None if quiet else stderr_progress)
     first = len(pipeline.decoder.calls)
     try:
         result = pipeline.generate(task, **job_options)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 import click
 
 from localbt.errors import ModelError
@@ -14,24 +16,35 @@ def models() -> None:
 
 
 @models.command("list")
-def list_cmd() -> None:
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True, help="A table, or a JSON list of objects.")
+def list_cmd(fmt: str) -> None:
     """Presets and models/*.gguf, with prompting style, size and whether the file is there."""
 
     default = m.default_name()
-    rows: list[tuple[str, ...]] = []
+    found: list[dict[str, object]] = []
     for p in m.presets():
         try:
             path = m.preset_path(p, create=False)
-            where = str(path) if path.is_file() else "not prepared (run `localbt models prepare`)"
-            size = f"{path.stat().st_size / 1e6:.0f} MB" if path.is_file() else "-"
+            ready = path.is_file()
+            where = str(path) if ready else "not prepared (run `localbt models prepare`)"
+            size = path.stat().st_size if ready else None
         except Exception as exc:  # noqa: BLE001 - a missing package is a row, not a failure
-            where, size = str(exc), "-"
-        mark = "*" if p.name == default else " "
-        rows.append((f"{mark}{p.name}", p.prompting, size, p.licence.split(" (")[0], where))
+            ready, where, size = False, str(exc), None
+        found.append({"name": p.name, "default": p.name == default, "prompting": p.prompting,
+                      "bytes": size, "licence": p.licence.split(" (")[0], "file": where,
+                      "ready": ready, "preset": True})
     for path in m.user_models():
-        mark = "*" if path.stem == default else " "
-        rows.append((f"{mark}{path.stem}", m.guess_prompting(path),
-                     f"{path.stat().st_size / 1e6:.0f} MB", "(your file)", str(path)))
+        found.append({"name": path.stem, "default": path.stem == default,
+                      "prompting": m.guess_prompting(path), "bytes": path.stat().st_size,
+                      "licence": "(your file)", "file": str(path), "ready": True,
+                      "preset": False})
+    if fmt == "json":
+        click.echo(json.dumps(found, indent=2))
+        return
+    rows = [(("*" if f["default"] else " ") + str(f["name"]), str(f["prompting"]),
+             f"{f['bytes'] / 1e6:.0f} MB" if isinstance(f["bytes"], int) else "-",
+             str(f["licence"]), str(f["file"])) for f in found]
     header = ("name", "prompting", "size", "licence", "file")
     widths = [max(len(r[i]) for r in [header, *rows]) for i in range(4)]
     click.echo("  ".join(h.ljust(w) for h, w in zip(header, widths)) + "  " + header[4])

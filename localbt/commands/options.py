@@ -86,3 +86,11 @@ threads_option = click.option(
     "--threads", type=click.IntRange(1, MAX_THREADS), default=None,
     help=f"Decoder threads (default: ${THREADS_ENV} or {DEFAULT_THREADS}).",
 )
+
+quiet_option = click.option(
+    "--quiet", "-q", is_flag=True, help="No progress lines on stderr (errors still are).")
+
+
+def stderr_progress(line: str) -> None:
+    """A progress line on stderr, so that stdout carries only the result."""
+    click.echo(f"localbt: {line}", err=True)

@@ -7,7 +7,16 @@ from typing import Any
 
 import click
 
-from localbt.commands.options import generation_options, kb_option, threads_option
+from localbt.batch.runner import JobOutcome, Progress
+from localbt.commands.options import generation_options, kb_option, quiet_option, threads_option
+from localbt.files import read_text_file
+
+
+class _Silent(Progress):
+    """``--quiet``: no progress lines."""
+
+    def update(self, outcome: JobOutcome) -> None:
+        self.done += 1
 
 
 @click.command("run")
@@ -16,6 +25,9 @@ from localbt.commands.options import generation_options, kb_option, threads_opti
               help="Output folder.")
 @click.option("--resume", is_flag=True, help="Continue a batch in DIR: skip finished jobs, redo the rest.")
 @click.option("--force", is_flag=True, help="Run into a non-empty DIR, replacing the jobs' folders.")
+@click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
+              show_default=True, help="The closing summary as a table, or summary.json's content.")
+@quiet_option
 @generation_options
 @kb_option
 @threads_option
@@ -24,6 +36,8 @@ def run(
     out_dir: Path,
     resume: bool,
     force: bool,
+    fmt: str,
+    quiet: bool,
     model: str | None,
     job_options: dict[str, Any],
     kb_dir: Path | None,
@@ -65,9 +79,13 @@ def run(
         resume=resume,
         force=force,
         manifest_extra=manifest_extra,
+        progress=_Silent(len(job_list)) if quiet else None,
     )
-    click.echo(batch.summary_table(report))
-    click.echo(f"results: {out_dir}/<job-id>/tree.json, tree.xml, tree.txt, calls.jsonl; summary: {out_dir}/summary.json")
-    click.echo(f"look at one: localbt export {out_dir}/<job-id>/tree.json --to ascii")
+    if fmt == "json":
+        click.echo(read_text_file(out_dir / "summary.json"), nl=False)
+    else:
+        click.echo(batch.summary_table(report))
+        click.echo(f"results: {out_dir}/<job-id>/tree.json, tree.xml, tree.txt, calls.jsonl; summary: {out_dir}/summary.json")
+        click.echo(f"look at one: localbt export {out_dir}/<job-id>/tree.json --to ascii")
     if report.failed:
         raise click.exceptions.Exit(1)

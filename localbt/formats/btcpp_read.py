@@ -253,8 +253,41 @@ def _collect_shapes(el: Element, shapes: dict[str, set[int]]) -> None:
         _collect_shapes(child, shapes)
 
 
-def from_xml(text: str, *, source: str = "<xml>") -> TaskTree:
-    """The main tree of a BehaviorTree.CPP v3 or v4 XML document as a :class:`TaskTree`."""
+def _main_tree(
+    root: Element, trees: dict[str, Element], order: list[str], notes: list[str],
+    wanted: str | None, source: str,
+) -> str:
+    """The tree to import: ``wanted``, else ``main_tree_to_execute``, else the one tree no
+    other tree calls (BehaviorTree.CPP's tutorials ship files with two trees and no main)."""
+    if wanted is not None:
+        if wanted not in trees:
+            raise XMLImportError(f"{source}: no BehaviorTree {wanted!r} (trees: {', '.join(order)})")
+        return wanted
+    called = {el.get("ID") for t in trees.values() for el in _iter(t)
+              if el.tag in ("SubTree", "SubTreePlus")}
+    roots = [t for t in order if t not in called]
+    main = root.get("main_tree_to_execute")
+    if main is None:
+        if len(trees) == 1:
+            return order[0]
+        if len(roots) != 1:
+            raise XMLImportError(
+                f"{source}: {len(trees)} trees, no main_tree_to_execute and "
+                f"{len(roots) or 'no'} uncalled trees: choose one with --tree "
+                f"({', '.join(roots or order)})"
+            )
+        return roots[0]
+    if main not in trees:
+        # Seen in real files after a tree was renamed: run the tree no other tree calls.
+        fallback = roots[0] if roots else order[0]
+        notes.append(f"main_tree_to_execute={main!r} names no BehaviorTree: ran {fallback!r}")
+        return fallback
+    return main
+
+
+def from_xml(text: str, *, source: str = "<xml>", tree: str | None = None) -> TaskTree:
+    """The main tree of a BehaviorTree.CPP v3 or v4 XML document as a :class:`TaskTree`
+    (``tree``: the BehaviorTree of that ID instead)."""
     root = parse(text, source=source)
     if root.tag != "root":
         raise XMLImportError(
@@ -295,20 +328,7 @@ def from_xml(text: str, *, source: str = "<xml>") -> TaskTree:
             )
     if not trees:
         raise XMLImportError(f"{root.where(source)}: no <BehaviorTree> in the document")
-    main = root.get("main_tree_to_execute")
-    if main is None:
-        if len(trees) > 1:
-            raise XMLImportError(
-                f"{root.where(source)}: {len(trees)} trees and no main_tree_to_execute"
-            )
-        main = order[0]
-    if main not in trees:
-        # Seen in real files after a tree was renamed: run the tree no other tree calls.
-        called = {el.get("ID") for t in trees.values() for el in _iter(t)
-                  if el.tag in ("SubTree", "SubTreePlus")}
-        fallback = next((t for t in order if t not in called), order[0])
-        notes.append(f"main_tree_to_execute={main!r} names no BehaviorTree: ran {fallback!r}")
-        main = fallback
+    main = _main_tree(root, trees, order, notes, tree, source)
     shapes: dict[str, set[int]] = {}
     for tree_el in trees.values():
         _collect_shapes(tree_el, shapes)

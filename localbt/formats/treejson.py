@@ -224,12 +224,19 @@ def looks_like_xml(path: str | os.PathLike[str], text: str) -> bool:
     return text.lstrip().startswith("<")
 
 
-def read_tree(path: str | os.PathLike[str]) -> TaskTree:
-    """Read a ``tree.json`` or a BehaviorTree.CPP XML file (by extension, else by content)."""
-    text = read_text_file(path, TREE_FILE)
-    if looks_like_xml(path, text):
-        return from_xml(text, source=str(path))
-    return loads(text, source=str(path))
+def read_tree(path: str | os.PathLike[str], *, tree: str | None = None) -> TaskTree:
+    """Read a ``tree.json`` or a BehaviorTree.CPP XML file (by extension, else by content);
+    ``tree`` picks one BehaviorTree of an XML file with several."""
+    return parse_tree(read_text_file(path, TREE_FILE), source=str(path), tree=tree)
+
+
+def parse_tree(text: str, *, source: str, tree: str | None = None) -> TaskTree:
+    """Tree JSON or BehaviorTree.CPP XML text (by ``source``'s extension, else by content)."""
+    if looks_like_xml(source, text):
+        return from_xml(text, source=source, tree=tree)
+    if tree is not None:
+        raise FormatError(f"{source}: --tree {tree!r} only applies to BehaviorTree.CPP XML")
+    return loads(text, source=source)
 
 
 def write_tree(path: str | os.PathLike[str], tree: TaskTree) -> Path:

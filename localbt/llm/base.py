@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import hashlib
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Protocol
 
@@ -118,6 +118,8 @@ class Decoder(ABC):
     model_id: str
     prompt_style: str
     calls: list[CallRecord]
+    #: Called with each ``CallRecord`` as it is recorded (``localbt generate``'s progress lines).
+    on_call: Callable[[CallRecord], None] | None = None
 
     def complete(
         self,
@@ -151,8 +153,7 @@ class Decoder(ABC):
         """Append the call's ``CallRecord`` to ``calls`` and return ``completion``. ``prompt`` is
         the text the model saw, ``max_tokens`` the budget it had, ``sampling`` what it used,
         ``refused`` the lines the guard sent back."""
-        self.calls.append(
-            CallRecord(
+        record = CallRecord(
                 purpose=request.purpose,
                 prompt=prompt,
                 output=completion.text,
@@ -167,5 +168,7 @@ class Decoder(ABC):
                 grammar=request.grammar,
                 refused=list(refused),
             )
-        )
+        self.calls.append(record)
+        if self.on_call is not None:
+            self.on_call(record)
         return completion
