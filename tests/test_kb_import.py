@@ -89,3 +89,22 @@ def test_slugify_and_bad_id() -> None:
     assert slugify("ComputePathToPose") == "compute-path-to-pose"
     with pytest.raises(KBError, match="slug"):
         import_xml("<root/>", entry_id="Bad Id")
+
+
+def test_a_file_with_several_trees_imports_the_one_asked_for(tmp_path: Path) -> None:
+    from localbt.kb.embedding import full_root
+
+    xml = ('<root BTCPP_format="4"><BehaviorTree ID="Fetch"><Sequence><GoToShelf/><PickBox/>'
+           '</Sequence></BehaviorTree><BehaviorTree ID="Deliver"><Sequence><GoToDock/><DropBox/>'
+           "</Sequence></BehaviorTree></root>")
+    (tmp_path / "two.xml").write_text(xml, encoding="utf-8")
+    assert "choose one with --tree (Fetch, Deliver)" in import_paths([tmp_path]).errors[0][1]
+    (entry,) = import_paths([tmp_path], tree="Deliver").entries
+    assert [s for p in phases_of(entry.root) for s in p] == ["Go to dock", "Drop box"]
+    assert entry.extra["btcpp_tree"] == "Deliver"
+    assert [leaf.name for leaf in full_root(entry)[0].children] == ["GoToDock", "DropBox"]
+    from localbt.cli import main
+
+    kb = tmp_path / "kb"
+    assert main(["kb", "import", str(tmp_path / "two.xml"), "--kb", str(kb), "--tree", "Fetch"]) == 0
+    assert json.loads((kb / "two.json").read_text(encoding="utf-8"))["btcpp_tree"] == "Fetch"

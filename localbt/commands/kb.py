@@ -174,14 +174,18 @@ def add(
 @kb_option
 @click.option("--domain", default="imported", show_default=True, help="Domain of the new entries.")
 @click.option("--force", is_flag=True, help="Replace entries with the same id.")
-def import_cmd(paths: tuple[Path, ...], kb_dir: Path | None, domain: str, force: bool) -> None:
+@click.option("--tree", "tree_id", default=None, metavar="ID",
+              help="Files with several trees: import this BehaviorTree (default: "
+                   "main_tree_to_execute, else the tree no other tree calls).")
+def import_cmd(paths: tuple[Path, ...], kb_dir: Path | None, domain: str, force: bool,
+               tree_id: str | None) -> None:
     """Import BehaviorTree.CPP XML files or folders (id = file stem) as 3-layer sources."""
 
     folder = kb_dir or default_kb_dir()
     taken: set[str] = set()
     if folder.is_dir() and not force:
         taken = {p.stem for p in folder.glob("*.json")}
-    report = import_paths(paths, domain=domain, taken=taken)
+    report = import_paths(paths, domain=domain, taken=taken, tree=tree_id)
     for entry in report.entries:
         path = save_entry(folder, entry, overwrite=force)
         click.echo(

@@ -155,7 +155,9 @@ def full_root(tree: TaskTree) -> tuple[Node, list[str]]:
     xml = tree.extra.get("btcpp_xml") if tree.extra else None
     if isinstance(xml, str) and xml.strip():
         comments = [c.strip() for c in _COMMENT.findall(xml) if c.strip()]
-        return from_xml(xml, source=f"kb entry {tree.id}").root, comments
+        chosen = tree.extra.get("btcpp_tree")
+        return from_xml(xml, source=f"kb entry {tree.id}",
+                        tree=chosen if isinstance(chosen, str) else None).root, comments
     return tree.root, []
 
 

@@ -130,12 +130,14 @@ def summarize_phases(root: Node) -> list[list[str]]:
 
 
 def import_xml(
-    text: str, *, entry_id: str, domain: str = DEFAULT_DOMAIN, source: str = "<xml>"
+    text: str, *, entry_id: str, domain: str = DEFAULT_DOMAIN, source: str = "<xml>",
+    tree: str | None = None,
 ) -> TaskTree:
-    """One KB entry from BehaviorTree.CPP XML text (``XMLImportError``/``KBError`` if unusable)."""
+    """One KB entry from BehaviorTree.CPP XML text (``XMLImportError``/``KBError`` if unusable);
+    ``tree`` names the BehaviorTree of a file with several (kept as ``btcpp_tree``)."""
     if not ID_PATTERN.match(entry_id):
         raise KBError(f"{source}: entry id {entry_id!r} is not a lowercase-hyphen slug")
-    full = from_xml(text, source=source)
+    full = from_xml(text, source=source, tree=tree)
     name = full.task or ""
     if not name.strip() or name.replace("_", "").lower() in GENERIC_TASKS:
         task = humanize(entry_id.replace("-", "_"))
@@ -146,6 +148,8 @@ def import_xml(
     if not phases:
         raise KBError(f"{source}: the tree has no leaves to turn into steps")
     extra: dict[str, object] = {"btcpp_xml": text}
+    if tree is not None:
+        extra["btcpp_tree"] = tree
     return TaskTree(
         task=task,
         root=three_layer(task, phases),
@@ -173,9 +177,11 @@ def _xml_files(paths: Iterable[str | Path]) -> list[tuple[Path, str | None]]:
 
 
 def import_paths(
-    paths: Iterable[str | Path], *, domain: str = DEFAULT_DOMAIN, taken: Iterable[str] = ()
+    paths: Iterable[str | Path], *, domain: str = DEFAULT_DOMAIN, taken: Iterable[str] = (),
+    tree: str | None = None,
 ) -> ImportReport:
-    """Import every XML file; a bad file is recorded with its reason and the rest go on."""
+    """Import every XML file (``tree``: that BehaviorTree of each); a bad file is recorded with
+    its reason and the rest go on."""
     report = ImportReport()
     used = set(taken)
     for file, problem in _xml_files(paths):
@@ -191,7 +197,8 @@ def import_paths(
             continue
         try:
             text = file.read_text(encoding="utf-8")
-            entry = import_xml(text, entry_id=entry_id, domain=domain, source=str(file))
+            entry = import_xml(text, entry_id=entry_id, domain=domain, source=str(file),
+                               tree=tree)
         except (OSError, UnicodeDecodeError) as exc:
             report.errors.append((str(file), f"cannot read: {exc}"))
             continue
