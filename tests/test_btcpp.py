@@ -20,6 +20,7 @@ from localbt.formats.btcpp_nodes import assign_ids, derive_id
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
 from localbt.tree import (
+    ACTION,
     Category,
     Node,
     TaskTree,
@@ -422,3 +423,23 @@ def test_real_world_breakage_is_repaired_and_noted(
     assert any(note in n for n in notes), notes
     assert check(tree)
     assert load_in_btcpp(to_xml(tree, portable=True)) in ("SUCCESS", "FAILURE")
+
+
+@pytest.mark.parametrize(
+    ("node", "message"),
+    [
+        (Node(ACTION, "Move", (), "move to"), "root/Step 1: node ID 'move to' holds ' '"),
+        (Node(ACTION, "Spin", (), "nav2.Spin"), "node ID 'nav2.Spin' holds '.'"),
+        (Node(ACTION, "Go", (), "Go", (("goal.x", "1"),)), "port name 'goal.x' holds '.'"),
+        (Node("My:Control", "c", (Node(ACTION, "a"), Node(ACTION, "b")), category=Category.CONTROL),
+         "root: node type 'My:Control' holds ':'"),
+    ],
+)
+def test_export_refuses_what_btcpp_forbids_in_ids(node: Node, message: str) -> None:
+    root = node if not node.is_leaf else Node("Sequence", "Task", (node,))
+    with pytest.raises(ExportError, match="which BehaviorTree.CPP forbids in IDs and port names") as info:
+        to_xml(TaskTree("Task", root))
+    assert message in str(info.value)
+    # Generated IDs never hold one: derived from any text, they load.
+    generated = TaskTree("T", Node("Sequence", "T", (Node(ACTION, "move to. the:shelf / now?"),)))
+    assert load_in_btcpp(to_xml(generated)) == "SUCCESS"

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 from btcpp_helpers import load_in_btcpp, needs_portable
 
-from localbt.errors import XMLImportError
+from localbt.errors import ExportError, XMLImportError
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
 from localbt.formats.ticking import tick
@@ -60,8 +60,14 @@ def test_every_imported_tree_exports_loads_and_ticks(imported: Imported) -> None
     started = time.perf_counter()
     statuses: Counter[str] = Counter()
     incomplete = repaired = same_trace = nodes = faithful_loads = 0
+    refused: list[str] = []
     for i, tree in trees.items():
-        xml = to_xml(tree)
+        try:
+            xml = to_xml(tree)
+        except ExportError as exc:  # an ID or port name BehaviorTree.CPP 4 forbids
+            refused.append(str(exc))
+            assert "which BehaviorTree.CPP forbids in IDs and port names" in str(exc)
+            continue
         portable = to_xml(tree, portable=True)
         assert to_xml(from_xml(xml)) == xml, f"entry {i}: v4 round trip not byte-stable"
         assert to_xml(from_xml(portable), portable=True) == portable, f"entry {i}: portable"
@@ -91,6 +97,8 @@ def test_every_imported_tree_exports_loads_and_ticks(imported: Imported) -> None
         f"{same_trace}; {seconds:.1f} s"
     )
     assert repaired < 20  # repairs are for real breakage, not the normal path
+    # 'move to', 'move right', 'Arreter le robot' (spaces) and 'global_goal.pose.orientation.x'.
+    assert len(refused) == 4, refused
     assert same_trace > len(trees) * 0.9
 
 

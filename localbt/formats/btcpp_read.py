@@ -137,7 +137,8 @@ def _build(el: Element, ctx: _Ctx, stack: tuple[str, ...], remap: dict[str, str]
         ports = merged
     if declared_type:
         type_ = declared_type
-    type_ = V3_RENAMES.get(type_, type_)
+    if not (generic and tag in ("Action", "Condition")):  # a leaf's own ID is never renamed
+        type_ = V3_RENAMES.get(type_, type_)
 
     children = [
         _build(child, ctx, stack, remap) for child in el.children

@@ -27,6 +27,7 @@ from localbt.formats.btcpp_nodes import (
     PORTABLE_TYPE_ATTR,
     STRUCTURAL_TAGS,
     UNREGISTERED_CONTROLS,
+    V3_RENAMES,
     assign_ids,
     is_custom,
     main_tree_id,
@@ -47,6 +48,17 @@ from localbt.tree import (
 _XML_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
 _BAD_CHARS = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
 _SWITCH = re.compile(r"^Switch(\d)$")
+#: What BehaviorTree.CPP 4 (``findForbiddenChar``) and Groot2 refuse in node IDs and port names:
+#: whitespace, XML specials, path separators, wildcards, the period and control characters.
+_FORBIDDEN = re.compile(r"[\x00-\x20\x7f<>&\"'/\\:*?|.]")
+
+
+def check_name(name: str, what: str, path: str) -> None:
+    """Refuse a node ID or port name that BehaviorTree.CPP 4 would refuse when it loads the file."""
+    bad = _FORBIDDEN.search(name)
+    if bad:
+        raise ExportError(f"{path}: {what} {name!r} holds {bad.group()!r}, which BehaviorTree.CPP "
+                          "forbids in IDs and port names")
 
 #: Numeric ports of built-ins that BehaviorTree.CPP reads or converts when it creates the tree:
 #: in portable mode a value that is not a whole number (a blackboard reference, an empty
@@ -127,6 +139,7 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
         hide_ports = False
         if node.is_leaf:
             ident = node.id if node.id is not None else ids[(node.type, node.name)]
+            check_name(ident, "node ID", path)
             builtin = ident in BUILTIN_LEAVES
             if not builtin:
                 declare(ident, node.type, (k for k, _ in node.ports), path)
@@ -135,6 +148,7 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
                 bool(_XML_NAME.match(ident))
                 and ident not in STRUCTURAL_TAGS
                 and ident not in BUILTIN_COMPOSITES
+                and ident not in V3_RENAMES
                 and BUILTIN_LEAVES.get(ident, node.type) == node.type
             )
             if plain:
@@ -147,6 +161,7 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
             custom = is_custom(node)
             kind = "Control" if node.kind is Category.CONTROL else "Decorator"
             if custom:
+                check_name(node.type, "node type", path)
                 declare(node.type, kind, (k for k, _ in node.ports), path)
             tag = node.type
             if portable:
@@ -162,6 +177,7 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
         for key, _ in node.ports:
             if not _XML_NAME.match(key) or key == "name" or (generic_id and key == "ID"):
                 raise ExportError(f"{path}: port name {key!r} cannot be written as an attribute")
+            check_name(key.removeprefix(PORTABLE_PORT_PREFIX), "port name", path)
             if key == PORTABLE_TYPE_ATTR or key.startswith(PORTABLE_PORT_PREFIX):
                 raise ExportError(f"{path}: port name {key!r} is reserved by localbt")
         if node.name != default_name:
