@@ -6,19 +6,23 @@
    (picture in docs/img/case-study.png);
 4. the same construction applied to the paper's own GPT-3 fragment (Table 3), so expansion and
    Fallback + Condition are shown even when the local model's fragment needs none
-   (picture in docs/img/case-study-paper.png);
+   (picture in docs/img/case-study-paper.svg: a PNG of its 228 nodes is a megabyte);
 5. "Install CPU in desktop in 1 phase, only use the following verb: pick, drop, push, pull,
    rotate, move, place" (paper Table 4), with the grammar's verb whitelist.
 
-Writes docs/case-study.md; every LLM call's prompt and answer are included.
+Writes docs/case-study.md; every LLM call's prompt and answer are included, and both completed
+trees as ``localbt.tree/1`` JSON (sections 7 and 8). ``--pictures-only`` redraws the two pictures
+from those JSON sections, without the model (after a change to ``localbt.formats.render``).
 
     .venv/bin/python scripts/case_study.py [--model NAME] [--depth 3] [--out docs/case-study.md]
+    .venv/bin/python scripts/case_study.py --pictures-only
 """
 
 from __future__ import annotations
 
 import argparse
 import platform
+import re
 import time
 from pathlib import Path
 
@@ -29,7 +33,7 @@ from localbt.construction.grounding import ground_step
 from localbt.files import atomic_write_bytes, atomic_write_text
 from localbt.formats.phasestep import render_tree
 from localbt.formats.render import ascii_tree, render_image
-from localbt.formats.treejson import dumps
+from localbt.formats.treejson import dumps, loads
 from localbt.generation.fragment import generate_fragment
 from localbt.kb.store import load_kb
 from localbt.llm.presets import load_decoder
@@ -74,12 +78,43 @@ def _grounding_table(result: ConstructionResult, depth: int | None = 0) -> str:
     return "\n".join(rows) + "\n"
 
 
+#: The pictures, beside the Markdown file, and the sections whose JSON tree each one draws.
+PICTURES = (("case-study.png", "## 7. "), ("case-study-paper.svg", "## 8. "))
+_ALT = ("complete Desktop assembly tree", "the GPT-3 fragment completed")
+
+
+def _draw(tree: TaskTree, path: Path, alt: str = "") -> str:
+    """Write the picture of ``tree`` at ``path``; the Markdown line that shows it."""
+    try:
+        atomic_write_bytes(path, render_image(tree, path.suffix[1:]))
+    except Exception as exc:  # noqa: BLE001 - a missing Graphviz must not lose the run
+        return f"(no picture: {exc})\n"
+    return f"![{alt}](img/{path.name})\n"
+
+
+def redraw(out: Path) -> None:
+    """Redraw the pictures from the JSON trees the Markdown file already holds."""
+    text = out.read_text(encoding="utf-8")
+    for name, heading in PICTURES:
+        section = text.split("\n" + heading, 1)[1].split("\n## ", 1)[0]
+        block = re.search(r"```\n(\{.*?\n\})\n```", section, re.S)
+        if block is None:
+            raise SystemExit(f"{out}: section {heading.strip()} holds no JSON tree")
+        _draw(loads(block.group(1), source=f"{out} {heading.strip()}"), out.parent / "img" / name)
+        print(f"drew {out.parent / 'img' / name}")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="run the paper's case study with a local model")
     ap.add_argument("--model", default=None, help="model preset or GGUF path (default: packaged)")
     ap.add_argument("--depth", type=int, default=DEFAULT_EXPAND_DEPTH, help="expansion depth limit")
     ap.add_argument("--out", default=str(REPO_DIR / "docs" / "case-study.md"))
+    ap.add_argument("--pictures-only", action="store_true",
+                    help="redraw the pictures from the trees in --out; no model")
     args = ap.parse_args(argv)
+    if args.pictures_only:
+        redraw(Path(args.out))
+        return 0
 
     t_all = time.perf_counter()
     decoder = load_decoder(args.model)
@@ -119,19 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     cpu_call = decoder.calls[-1]
 
     out = Path(args.out)
-    img = out.parent / "img" / "case-study.png"
-    picture = ""
-    try:
-        atomic_write_bytes(img, render_image(complete.tree, "png"))
-        picture = f"![complete Desktop assembly tree](img/{img.name})\n"
-    except Exception as exc:  # noqa: BLE001 - a missing Graphviz must not lose the run
-        picture = f"(no picture: {exc})\n"
-    img_paper = out.parent / "img" / "case-study-paper.png"
-    try:
-        atomic_write_bytes(img_paper, render_image(paper.tree, "png"))
-        picture_paper = f"![the GPT-3 fragment completed](img/{img_paper.name})\n"
-    except Exception as exc:  # noqa: BLE001 - a missing Graphviz must not lose the run
-        picture_paper = f"(no picture: {exc})\n"
+    picture = _draw(complete.tree, out.parent / "img" / PICTURES[0][0], _ALT[0])
+    picture_paper = _draw(paper.tree, out.parent / "img" / PICTURES[1][0], _ALT[1])
 
     cmd = ".venv/bin/python scripts/case_study.py" + (
         f" --depth {args.depth}" if args.depth != DEFAULT_EXPAND_DEPTH else "") + (
@@ -215,8 +239,10 @@ def main(argv: list[str] | None = None) -> int:
     for c in decoder.calls[n_frag_calls:]:
         target = c.prompt.rsplit("Target Task: ", 1)[-1]
         md.append(_fence("Target Task: " + target + c.output))
-    md.append("## 7. The complete tree as localbt.tree/1 JSON\n")
+    md.append(PICTURES[0][1] + "The complete tree as localbt.tree/1 JSON\n")
     md.append(_fence(dumps(complete.tree)))
+    md.append(PICTURES[1][1] + "The paper's fragment, completed, as localbt.tree/1 JSON\n")
+    md.append(_fence(dumps(paper.tree)))
     atomic_write_text(out, "\n".join(md) + "\n")
     print(f"wrote {out} ({len(decoder.calls)} calls, {time.perf_counter() - t_all:.0f} s)")
     print(f"complete tree: {s}")

@@ -39,12 +39,40 @@ def test_dot_text_is_deterministic_and_parses_in_graphviz() -> None:
     dot = to_dot(TREE)
     assert dot == to_dot(TREE)
     assert dot.startswith('digraph "Desk" {')
-    assert 'n2 [label="Action\\nPlace the \\"desktop\\"", shape=ellipse' in dot
-    assert dot.count(" -> ") == 7  # one edge per non-root node
+    # Actions are boxes, Conditions ellipses, Sequence "->" and Fallback "?" boxes, decorators
+    # diamonds; a leaf's skill ID and every port are in its label.
+    assert 'n2 [label="Place the \\"desktop\\"", shape=box, fillcolor="#e0e0e0"];' in dot
+    assert 'n4 [label="if reached", shape=ellipse, fillcolor="#c0f0c0"];' in dot
+    assert 'n0 [label="->\\nDesk", shape=box, fillcolor="#ffa500"];' in dot
+    assert 'n3 [label="?\\nReach", shape=box, fillcolor="#00ffff"];' in dot
+    assert 'n6 [label="RateController\\nhz=1.0", shape=diamond' in dot
+    assert 'n7 [label="Go\\n[FollowPath]\\npath={path}", shape=box' in dot
+    assert "rankdir=TB" in dot
+    tree_edges = [line for line in dot.splitlines() if " -> " in line and "legend" not in line]
+    assert len(tree_edges) == 7  # one edge per non-root node
+    # The legend lists the kinds the picture uses, and only those.
+    legend = dot[dot.index("cluster_legend"):]
+    assert [label for label in ("Action", "Condition", "-> Sequence", "? Fallback", "decorator",
+                                "=> Parallel") if f'label="{label}"' in legend] == [
+        "Action", "Condition", "-> Sequence", "? Fallback", "decorator"]
     if shutil.which("dot") is None:
         pytest.skip("Graphviz is not installed")
     check = subprocess.run(["dot", "-Tcanon"], input=dot.encode(), capture_output=True)
     assert check.returncode == 0, check.stderr
+
+
+def _leaves(n: int) -> TaskTree:
+    return TaskTree("Wide", sequence("Wide", [action(f"Step number {i}") for i in range(n)]))
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")
+def test_wide_trees_are_drawn_left_to_right() -> None:
+    assert "rankdir=TB" in to_dot(_leaves(12)) and "rankdir=LR" in to_dot(_leaves(13))
+    png = render_image(_leaves(40), "png")
+    width = int.from_bytes(png[16:20], "big")
+    height = int.from_bytes(png[20:24], "big")
+    # 40 leaves side by side would be ~6000 px wide; drawn left to right they are a column.
+    assert width < 800 and height > width, (width, height)
 
 
 @pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz is not installed")

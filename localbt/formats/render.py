@@ -14,7 +14,7 @@ import subprocess
 import textwrap
 
 from localbt.errors import ExportError
-from localbt.tree import CONDITION, Category, Node, TaskTree, validate
+from localbt.tree import CONDITION, Category, Node, TaskTree, validate, walk
 
 IMAGE_FORMATS = ("svg", "png")
 _UNICODE = ("├── ", "└── ", "│   ", "    ")
@@ -26,16 +26,28 @@ _SYMBOL = {
     "Fallback": "?", "ReactiveFallback": "?r", "Parallel": "=>", "ParallelAll": "=>",
 }
 
-_STYLE = {  # shape, fill colour: the py_trees palette, so pictures look familiar
-    "sequence": ("box", "#ffa500"),
-    "fallback": ("octagon", "#00ffff"),
-    "parallel": ("parallelogram", "#ffd700"),
-    "control": ("box", "#d3d3d3"),
-    "decorator": ("ellipse", "#ddddff"),
-    "action": ("ellipse", "#e0e0e0"),
+#: Shape and fill of each kind of node, in the usual behavior-tree notation: Actions are boxes,
+#: Conditions ellipses, Sequence and Fallback boxes holding their symbol, decorators diamonds.
+_STYLE = {
+    "action": ("box", "#e0e0e0"),
     "condition": ("ellipse", "#c0f0c0"),
+    "sequence": ("box", "#ffa500"),
+    "fallback": ("box", "#00ffff"),
+    "parallel": ("box", "#ffd700"),
+    "control": ("box", "#d3d3d3"),
+    "decorator": ("diamond", "#ddddff"),
 }
-
+#: What the legend calls each kind; it lists the kinds the tree has, in this order.
+_LEGEND = {
+    "action": "Action", "condition": "Condition", "sequence": "-> Sequence",
+    "fallback": "? Fallback", "parallel": "=> Parallel", "control": "other control",
+    "decorator": "decorator",
+}
+#: With more leaves than this the tree is drawn left to right: one leaf a row, not a column, so
+#: a wide tree becomes a tall picture instead of a strip thousands of pixels wide.
+WIDE_LEAVES = 12
+#: Characters per line of a node's label.
+LABEL_WIDTH = 28
 
 def _label(node: Node) -> str:
     """One line describing ``node``: type, name where it says more, leaf ID and ports."""
@@ -66,55 +78,98 @@ def ascii_tree(tree: TaskTree | Node, *, unicode: bool = True) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _style(node: Node) -> tuple[str, str]:
+def _kind(node: Node) -> str:
+    """The key of ``node`` in ``_STYLE``."""
     if node.is_leaf:
-        return _STYLE["condition" if node.type == CONDITION else "action"]
+        return "condition" if node.type == CONDITION else "action"
     if node.kind is Category.DECORATOR:
-        return _STYLE["decorator"]
+        return "decorator"
     low = node.type.lower()
     for key in ("sequence", "fallback", "parallel"):
         if key in low:
-            return _STYLE[key]
-    return _STYLE["control"]
+            return key
+    return "control"
 
 
 def _dot_string(text: str) -> str:
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
 
 
 def _dot_label(node: Node) -> str:
-    head = node.type if node.is_leaf else _SYMBOL.get(node.type, node.type)
-    body = node.name if node.name != node.type else ""
-    wrapped = textwrap.wrap(body, 28) if body else []
-    return "\n".join([head, *wrapped])
+    """The node's text: a leaf's name (its shape says Action or Condition), a control's symbol
+    and name; then the skill ID and the ports, when the node has them."""
+    if node.is_leaf:
+        lines = textwrap.wrap(node.name, LABEL_WIDTH) or [node.name]
+        if node.id is not None and node.id != node.name:
+            lines.append(f"[{node.id}]")
+    else:
+        lines = [_SYMBOL.get(node.type, node.type)]
+        if node.name != node.type:
+            lines += textwrap.wrap(node.name, LABEL_WIDTH)
+    lines += [textwrap.shorten(f"{k}={v}", LABEL_WIDTH + 12, placeholder="...")
+              for k, v in node.ports]
+    return "\n".join(lines)
+
+
+def _legend(kinds: list[str], deepest: str, *, upward: bool) -> list[str]:
+    """A boxed key to the shapes the picture uses, one rank past the ``deepest`` node (below
+    the tree, or right of it when drawn left to right), held there by invisible edges.
+    ``upward``: Graphviz stacks a left-to-right drawing's same-rank chain bottom up."""
+    out = ["  subgraph cluster_legend {", '    label="legend"; fontsize=10; color="#999999";']
+    names = [f"legend_{kind}" for kind in kinds]
+    for kind, name in zip(kinds, names):
+        shape, fill = _STYLE[kind]
+        out.append(f'    {name} [label={_dot_string(_LEGEND[kind])}, shape={shape}, '
+                   f'fillcolor="{fill}", fontsize=9];')
+    out.append(f"    {{rank=same; {'; '.join(names)};}}")
+    if len(names) > 1:
+        out.append(f"    {' -> '.join(reversed(names) if upward else names)} [style=invis];")
+    out.append("  }")
+    out.append(f"  {deepest} -> {names[0]} [style=invis];")
+    return out
 
 
 def to_dot(tree: TaskTree | Node) -> str:
-    """Graphviz dot text of the tree; children drawn left to right in execution order."""
+    """Graphviz dot text of the tree and a legend; children in execution order. Drawn top down,
+    or left to right (root at the left, children top to bottom) with more than ``WIDE_LEAVES``
+    leaves."""
     root = tree.root if isinstance(tree, TaskTree) else tree
     validate(root)
     title = tree.task if isinstance(tree, TaskTree) else root.name
+    leaves = sum(1 for _, node in walk(root) if node.is_leaf)
+    rankdir = "LR" if leaves > WIDE_LEAVES else "TB"
     out = [
         f"digraph {_dot_string(title)} {{",
-        '  graph [rankdir=TB, ordering=out, fontname="Helvetica"];',
-        '  node [fontname="Helvetica", fontsize=11, style=filled];',
-        "  edge [arrowhead=none];",
+        f'  graph [rankdir={rankdir}, ordering=out, newrank=true, fontname="Helvetica", '
+        'nodesep=0.15, ranksep=0.3];',
+        '  node [fontname="Helvetica", fontsize=11, style=filled, margin="0.08,0.03"];',
+        # Edges leave a parent's far side and reach a child's near side: tree-like, fewer curls.
+        f"  edge [arrowhead=none, tailport={'e' if rankdir == 'LR' else 's'}, "
+        f"headport={'w' if rankdir == 'LR' else 'n'}];",
     ]
     counter = 0
+    kinds: set[str] = set()
+    deepest = (-1, "n0")
 
-    def visit(node: Node) -> str:
-        nonlocal counter
+    def visit(node: Node, level: int = 0) -> str:
+        nonlocal counter, deepest
         ident = f"n{counter}"
         counter += 1
-        shape, fill = _style(node)
-        label = _dot_string(_dot_label(node)).replace("\n", "\\n")
-        out.append(f'  {ident} [label={label}, shape={shape}, fillcolor="{fill}"];')
+        if level >= deepest[0]:
+            deepest = (level, ident)
+        kind = _kind(node)
+        kinds.add(kind)
+        shape, fill = _STYLE[kind]
+        out.append(f'  {ident} [label={_dot_string(_dot_label(node))}, shape={shape}, '
+                   f'fillcolor="{fill}"];')
         for child in node.children:
-            child_id = visit(child)
+            child_id = visit(child, level + 1)
             out.append(f"  {ident} -> {child_id};")
         return ident
 
     visit(root)
+    out.extend(_legend([kind for kind in _STYLE if kind in kinds], deepest[1],
+                       upward=rankdir == "LR"))
     out.append("}")
     return "\n".join(out) + "\n"
 
