@@ -9,18 +9,20 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 
-def load_in_btcpp(xml: str, *, condition: str = "FAILURE", tick: bool = True) -> str:
+def load_in_btcpp(xml: str, *, condition: str = "FAILURE", tick: bool = True,
+                  subtrees: bool = False) -> str:
     """Create the tree in BehaviorTree.CPP with stub nodes and tick it once: the status.
 
     ``tick=False`` only creates the tree ("LOADED"): trees with unbounded loops would never
-    return from one tick (``localbt.formats.ticking.tick`` bounds them).
+    return from one tick (``localbt.formats.ticking.tick`` bounds them). ``subtrees``: the
+    file may hold more than the main tree (``to_xml(subtrees=True)``).
     """
     import behaviortreepy as bt
 
     doc = ET.fromstring(xml.encode("utf-8"))
     assert doc.get("BTCPP_format") == "4"
     trees = doc.findall("BehaviorTree")
-    assert len(trees) == 1, "localbt exports exactly one BehaviorTree"
+    assert len(trees) == 1 or subtrees, "localbt exports exactly one BehaviorTree"
     assert doc.get("main_tree_to_execute") == trees[0].get("ID")
     factory = bt.BehaviorTreeFactory()
     status = bt.NodeStatus.SUCCESS if condition == "SUCCESS" else bt.NodeStatus.FAILURE

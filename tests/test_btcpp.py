@@ -15,7 +15,7 @@ from hypothesis import given, settings
 from tree_strategies import XML_TEXT, task_trees
 
 from localbt.errors import ExportError, XMLImportError
-from localbt.formats import TickResult, btcpp_read, ticking
+from localbt.formats import TickResult, btcpp_read, ticking, treejson
 from localbt.formats.btcpp_nodes import assign_ids, derive_id
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
@@ -443,3 +443,38 @@ def test_export_refuses_what_btcpp_forbids_in_ids(node: Node, message: str) -> N
     # Generated IDs never hold one: derived from any text, they load.
     generated = TaskTree("T", Node("Sequence", "T", (Node(ACTION, "move to. the:shelf / now?"),)))
     assert load_in_btcpp(to_xml(generated)) == "SUCCESS"
+
+
+def test_subtrees_kept_on_export_load_in_btcpp() -> None:
+    tree = from_xml(V3, source="v3.xml")
+    grasp = tree.root.children[1]
+    assert grasp.extra == {"subtree": "Grasp"}  # the boundary is remembered, also in JSON
+    assert treejson.loads(treejson.dumps(tree)) == tree
+    kept = to_xml(tree, subtrees=True)
+    doc = ET.fromstring(kept)
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Grasp"]
+    (call,) = doc.iter("SubTree")
+    assert call.attrib == {"ID": "Grasp", "_autoremap": "true"}
+    # The inlined ports already name the parent's keys: the block reads the same blackboard.
+    assert [c.attrib for c in doc.findall("BehaviorTree")[1][0]] == [
+        {"width": "{goal}"}, {"force": "5", "keep": "{private}"}]
+    assert from_xml(kept) == tree and to_xml(from_xml(kept), subtrees=True) == kept
+    assert to_xml(tree) == to_xml(from_xml(kept))  # inlining is still the default
+    portable = to_xml(tree, portable=True, subtrees=True)
+    for status in ("FAILURE", "SUCCESS"):
+        assert load_in_btcpp(portable, condition=status, subtrees=True) == status
+
+
+def test_subtree_calls_share_a_block_unless_their_ports_differ() -> None:
+    xml = """<root BTCPP_format="4" main_tree_to_execute="Main">
+      <BehaviorTree ID="Main"><Sequence>
+        <SubTree ID="Go" target="{a}"/><SubTree ID="Go" target="{a}"/><SubTree ID="Go" target="{b}"/>
+      </Sequence></BehaviorTree>
+      <BehaviorTree ID="Go"><Sequence><Walk to="{target}"/><Stop/></Sequence></BehaviorTree>
+    </root>"""
+    kept = to_xml(from_xml(xml), subtrees=True, portable=True)
+    doc = ET.fromstring(kept)
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Go", "Go_2"]
+    assert [c.get("ID") for c in doc.iter("SubTree")] == ["Go", "Go", "Go_2"]
+    assert load_in_btcpp(kept, subtrees=True) == "SUCCESS"
+    assert from_xml(kept).root.children[2].children[0].ports == (("to", "{b}"),)

@@ -216,6 +216,19 @@ def test_several_trees_without_main(files, capsys) -> None:  # type: ignore[no-u
     assert "--tree 'Main' only applies to BehaviorTree.CPP XML" in capsys.readouterr().err
 
 
+def test_export_keeps_subtrees(files, capsys) -> None:  # type: ignore[no-untyped-def]
+    two = files["dir"] / "two.xml"
+    two.write_text(TWO_TREES)
+    assert main(["export", str(two), "--to", "xml", "--subtrees", "keep"]) == 0
+    kept = capsys.readouterr().out
+    assert '<SubTree ID="GraspObject" _autoremap="true"/>' in kept
+    assert load_in_btcpp(kept, subtrees=True) == "SUCCESS"
+    assert main(["export", str(two), "--to", "xml"]) == 0
+    assert "<SubTree" not in capsys.readouterr().out
+    assert main(["export", str(two), "--to", "txt", "--subtrees", "keep"]) == 2
+    assert "--subtrees keep only applies to --to xml" in capsys.readouterr().err
+
+
 def test_bare_localbt_prints_usage(capsys) -> None:  # type: ignore[no-untyped-def]
     assert main([]) == 0
     captured = capsys.readouterr()

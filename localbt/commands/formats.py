@@ -66,9 +66,12 @@ def _read(path: Path, tree_id: str | None) -> tuple[TaskTree, str, str]:
               help="Write here (atomically) instead of standard output ('-': standard output).")
 @click.option("--portable", is_flag=True,
               help="xml: map custom nodes to built-ins so a stock BehaviorTree.CPP loads the file.")
+@click.option("--subtrees", type=click.Choice(["inline", "keep"]), default="inline",
+              show_default=True,
+              help="xml: write the SubTrees an imported tree had as their own <BehaviorTree>s.")
 @_tree_option
 def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool,
-           tree_id: str | None) -> None:
+           subtrees: str, tree_id: str | None) -> None:
     """Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg or png."""
     if output is not None and str(output) == STDIO:
         output = None
@@ -78,8 +81,10 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
             raise UsageError("say which format with --to (json, xml, txt, ascii, dot, svg, png)")
     if portable and fmt != "xml":
         raise UsageError("--portable only applies to --to xml")
+    if subtrees == "keep" and fmt != "xml":
+        raise UsageError("--subtrees keep only applies to --to xml")
     tree = _read(tree_path, tree_id)[0]
-    result = render(tree, fmt, portable=portable)
+    result = render(tree, fmt, portable=portable, subtrees=subtrees == "keep")
     if output is not None:
         if isinstance(result, bytes):
             atomic_write_bytes(output, result)

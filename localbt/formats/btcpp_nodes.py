@@ -108,6 +108,11 @@ def derive_id(text: str, *, max_len: int = 48) -> str:
     return ident
 
 
+#: Node attribute (``Node.extra``, kept in tree JSON) naming the ``<BehaviorTree>`` an imported
+#: node was the root of, inlined from a ``<SubTree>``: ``to_xml(subtrees=True)`` writes it back.
+SUBTREE_KEY = "subtree"
+
+
 def reserved_ids() -> set[str]:
     """Names a leaf ID or tree ID must not take: BehaviorTree.CPP's own nodes and tags."""
     return set(BUILTIN_COMPOSITES | set(BUILTIN_LEAVES) | STRUCTURAL_TAGS)

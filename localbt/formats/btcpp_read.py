@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from localbt.errors import ValidationError, XMLImportError
 from localbt.formats.btcpp_nodes import (
@@ -21,6 +21,7 @@ from localbt.formats.btcpp_nodes import (
     PORTABLE_PORT_PREFIX,
     PORTABLE_TYPE_ATTR,
     STRUCTURAL_TAGS,
+    SUBTREE_KEY,
     V3_DECORATORS,
     V3_RENAMES,
     is_condition_name,
@@ -223,7 +224,9 @@ def _inline(
     # Inlining shares one blackboard: a port "{k}" inside the subtree reads what the SubTree
     # element remaps k to in the parent ("{goal}" or a literal value).
     child_remap = {k: v for k, v in attrs if k not in _SUBTREE_OWN}
-    return _tree_root(target, ctx, (*stack, ident), child_remap)
+    node = _tree_root(target, ctx, (*stack, ident), child_remap)
+    # Remember where the subtree was, so that export can keep it (``--subtrees keep``).
+    return replace(node, extra={**node.extra, SUBTREE_KEY: ident})
 
 
 def _tree_root(tree_el: Element, ctx: _Ctx, stack: tuple[str, ...], remap: dict[str, str]) -> Node:

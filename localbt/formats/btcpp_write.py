@@ -26,6 +26,7 @@ from localbt.formats.btcpp_nodes import (
     PORTABLE_PORT_PREFIX,
     PORTABLE_TYPE_ATTR,
     STRUCTURAL_TAGS,
+    SUBTREE_KEY,
     UNREGISTERED_CONTROLS,
     V3_RENAMES,
     assign_ids,
@@ -120,12 +121,37 @@ class _Model:
     ports: set[str] = field(default_factory=set)
 
 
-def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
-    """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable``)."""
+def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: bool = False) -> str:
+    """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable``).
+
+    ``subtrees``: a node imported from a ``<SubTree>`` (``SUBTREE_KEY``) is written as its own
+    ``<BehaviorTree>`` and called with ``<SubTree ID=... _autoremap="true"/>``: its ports hold
+    the parent's keys already, so the shared blackboard reads as the inlined tree does. Calls
+    with the same content share one block; a call whose ports differ gets ``ID_2``, ...
+    """
     validate(tree.root)
     ids = assign_ids(tree.root)
     models: dict[str, _Model] = {}
     lines: list[str] = []
+    blocks: dict[str, tuple[Node, list[str]]] = {}
+    used = set(ids.values()) | {n.id for _, n in walk(tree.root) if n.id is not None}
+    used |= {n.type for _, n in walk(tree.root) if not n.is_leaf}
+    main = main_tree_id(tree, used)
+    used.add(main)
+
+    def block_for(node: Node, name: str, path: str) -> str:
+        """The ``<BehaviorTree>`` ID of a kept subtree, written on first use."""
+        for ident, (seen, _) in blocks.items():
+            if seen == node:
+                return ident
+        check_name(name, "SubTree ID", path)
+        ident, n = name, 2
+        while ident in blocks or ident in used:
+            ident, n = f"{name}_{n}", n + 1
+        body: list[str] = []
+        blocks[ident] = (node, body)
+        emit(node, path, 2, body, block_root=True)
+        return ident
 
     def declare(ident: str, kind: str, ports: Iterable[str], path: str) -> None:
         model = models.setdefault(ident, _Model(kind))
@@ -133,8 +159,13 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
             raise ExportError(f"{path}: ID {ident!r} is used both as {model.kind} and as {kind}")
         model.ports.update(ports)
 
-    def emit(node: Node, path: str, depth: int) -> None:
+    def emit(node: Node, path: str, depth: int, out: list[str], block_root: bool = False) -> None:
         pad = "  " * depth
+        called = node.extra.get(SUBTREE_KEY) if subtrees and not block_root else None
+        if isinstance(called, str):
+            ident = block_for(node, called, path)
+            out.append(f'{pad}<SubTree ID="{_attr(ident, path)}" _autoremap="true"/>')
+            return
         attrs: list[tuple[str, str]] = []
         hide_ports = False
         if node.is_leaf:
@@ -196,21 +227,22 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
             attrs.append((PORTABLE_PORT_PREFIX + key if hide else key, value))
         text = "".join(f' {k}="{_attr(v, path)}"' for k, v in attrs)
         if not node.children:
-            lines.append(f"{pad}<{tag}{text}/>")
+            out.append(f"{pad}<{tag}{text}/>")
             return
-        lines.append(f"{pad}<{tag}{text}>")
+        out.append(f"{pad}<{tag}{text}>")
         for i, child in enumerate(node.children, 1):
-            emit(child, f"{path}/{child_segment(child, i)}", depth + 1)
-        lines.append(f"{pad}</{tag}>")
+            emit(child, f"{path}/{child_segment(child, i)}", depth + 1, out)
+        out.append(f"{pad}</{tag}>")
 
-    used = set(ids.values()) | {n.id for _, n in walk(tree.root) if n.id is not None}
-    used |= {n.type for _, n in walk(tree.root) if not n.is_leaf}
-    main = main_tree_id(tree, used)
     lines.append('<?xml version="1.0" encoding="UTF-8"?>')
     lines.append(f'<root BTCPP_format="4" main_tree_to_execute="{_attr(main, "root")}">')
     lines.append(f'  <BehaviorTree ID="{_attr(main, "root")}">')
-    emit(tree.root, "root", 2)
+    emit(tree.root, "root", 2, lines, block_root=True)
     lines.append("  </BehaviorTree>")
+    for ident, (_, body) in blocks.items():
+        lines.append(f'  <BehaviorTree ID="{_attr(ident, "root")}">')
+        lines.extend(body)
+        lines.append("  </BehaviorTree>")
     order = {ACTION: 0, CONDITION: 1, "Control": 2, "Decorator": 3}
     if models:
         lines.append("  <TreeNodesModel>")
