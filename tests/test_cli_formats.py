@@ -251,6 +251,7 @@ def test_pipe_between_real_processes(files) -> None:  # type: ignore[no-untyped-
     first = subprocess.run([sys.executable, "-m", "localbt", "export", str(files["nav"]), "--to", "json"],
                            capture_output=True, env=env, timeout=120, check=True)
     second = subprocess.run([sys.executable, "-m", "localbt", "export", "-", "--to", "xml"],
-                            input=first.stdout, capture_output=True, env=env, timeout=120)
+                            input=first.stdout, capture_output=True, env=env, timeout=120,
+                            check=False)
     assert second.returncode == 0, second.stderr
     assert b"<PipelineSequence" in second.stdout and b"ComputePathToPose" in second.stdout

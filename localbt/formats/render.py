@@ -140,12 +140,12 @@ def to_dot(tree: TaskTree | Node) -> str:
     rankdir = "LR" if leaves > WIDE_LEAVES else "TB"
     out = [
         f"digraph {_dot_string(title)} {{",
-        f'  graph [rankdir={rankdir}, ordering=out, newrank=true, fontname="Helvetica", '
-        'nodesep=0.15, ranksep=0.3];',
+        (f'  graph [rankdir={rankdir}, ordering=out, newrank=true, fontname="Helvetica", '
+         'nodesep=0.15, ranksep=0.3];'),
         '  node [fontname="Helvetica", fontsize=11, style=filled, margin="0.08,0.03"];',
         # Edges leave a parent's far side and reach a child's near side: tree-like, fewer curls.
-        f"  edge [arrowhead=none, tailport={'e' if rankdir == 'LR' else 's'}, "
-        f"headport={'w' if rankdir == 'LR' else 'n'}];",
+        (f"  edge [arrowhead=none, tailport={'e' if rankdir == 'LR' else 's'}, "
+         f"headport={'w' if rankdir == 'LR' else 'n'}];"),
     ]
     counter = 0
     kinds: set[str] = set()
