@@ -117,6 +117,7 @@ class Pipeline:
         # The decoder is shared process-wide: a pipeline without progress silences it.
         decoder.on_call = None if progress is None else _call_reporter(progress, len(decoder.calls))
         self.decoder = decoder
+        self._progress = progress
         self.model = model
         self.kb_dir = Path(kb_dir) if kb_dir is not None else None
         self.settings = settings or GenerationSettings()
@@ -243,7 +244,10 @@ class Pipeline:
             return [(kb.get(source), None)]
 
         depth = self.best_of + (HOLDOUT_MARGIN if self.holdout else 0)
+        began = time.monotonic()
         ranked = self._retriever().search(spec.core, depth, normalize=False)
+        if self._progress is not None:  # the first search loads the sentence encoder
+            self._progress(f"retrieved {len(ranked)} source trees ({time.monotonic() - began:.1f} s)")
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
         if not self.holdout:
             return same_task_first(found, spec.text)

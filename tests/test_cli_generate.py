@@ -91,8 +91,9 @@ def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureF
     lines = captured.err.splitlines()
     assert lines[0].startswith("localbt: model fake-model loaded (") and lines[0].endswith(" s)")
     assert [line.split(" (")[0] for line in lines[1:]] == [
-        "localbt: LLM call 1: phase-step", "localbt: LLM call 2: phase-step"]
-    assert lines[1].endswith(f"({fake.calls[0].completion_tokens} tokens, 0.0 s)")
+        "localbt: retrieved 2 source trees", "localbt: LLM call 1: phase-step",
+        "localbt: LLM call 2: phase-step"]
+    assert lines[2].endswith(f"({fake.calls[0].completion_tokens} tokens, 0.0 s)")
     assert main([*args, "--quiet"]) == 0
     quiet = capsys.readouterr()
     assert quiet.err == "" and quiet.out == captured.out  # stdout is the same either way
@@ -124,8 +125,9 @@ def test_bad_input_one_line_no_traceback(
     assert main(args) == code
     *progress, error = capsys.readouterr().err.splitlines()
     assert error.startswith("localbt: error: ") and message in error
-    assert all(line.startswith("localbt: model fake-model loaded (") for line in progress)
-    assert len(progress) <= 1 and "Traceback" not in error
+    assert all(line.startswith(("localbt: model fake-model loaded (", "localbt: retrieved "))
+               for line in progress)
+    assert len(progress) <= 2 and "Traceback" not in error
 
 
 def test_task_with_newlines_and_headers(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
