@@ -141,7 +141,7 @@ def to_dot(tree: TaskTree | Node) -> str:
     out = [
         f"digraph {_dot_string(title)} {{",
         (f'  graph [rankdir={rankdir}, ordering=out, newrank=true, fontname="Helvetica", '
-         'nodesep=0.15, ranksep=0.3];'),
+         f'nodesep=0.15, ranksep={0.6 if rankdir == "LR" else 0.3}, splines=line];'),
         '  node [fontname="Helvetica", fontsize=11, style=filled, margin="0.08,0.03"];',
         # Edges leave a parent's far side and reach a child's near side: tree-like, fewer curls.
         (f"  edge [arrowhead=none, tailport={'e' if rankdir == 'LR' else 's'}, "
