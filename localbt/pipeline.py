@@ -247,7 +247,8 @@ class Pipeline:
         began = time.monotonic()
         ranked = self._retriever().search(spec.core, depth, normalize=False)
         if self._progress is not None:  # the first search loads the sentence encoder
-            self._progress(f"retrieved {len(ranked)} source trees ({time.monotonic() - began:.1f} s)")
+            trees = "tree" if len(ranked) == 1 else "trees"
+            self._progress(f"retrieved {len(ranked)} source {trees} ({time.monotonic() - began:.1f} s)")
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
         if not self.holdout:
             return same_task_first(found, spec.text)
