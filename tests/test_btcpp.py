@@ -15,11 +15,12 @@ from hypothesis import given, settings
 from tree_strategies import XML_TEXT, task_trees
 
 from localbt.errors import ExportError, XMLImportError
-from localbt.formats import TickResult, btcpp_read, ticking
+from localbt.formats import TickResult, btcpp_read, ticking, treejson
 from localbt.formats.btcpp_nodes import assign_ids, derive_id
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
 from localbt.tree import (
+    ACTION,
     Category,
     Node,
     TaskTree,
@@ -242,7 +243,8 @@ def test_subtree_fan_out_is_bounded(monkeypatch: pytest.MonkeyPatch) -> None:
         ('<root BTCPP_format="5"/>', "BTCPP_format='5' is not 3 or 4"),
         ("<root/>", "no <BehaviorTree>"),
         ('<root><BehaviorTree ID="A"><X/></BehaviorTree><BehaviorTree ID="B"><Y/></BehaviorTree>'
-         "</root>", "2 trees and no main_tree_to_execute"),
+         "</root>", "2 trees, no main_tree_to_execute and 2 uncalled trees: choose one with "
+         "--tree (A, B)"),
         ('<root><BehaviorTree ID="M"><Sequence><Action ID="a"><B/></Action></Sequence>'
          "</BehaviorTree></root>", "'a' is a Action (a leaf) but has 1 children"),
         ('<root><BehaviorTree ID="M"><A/><B/></BehaviorTree></root>', "exactly one root node"),
@@ -421,3 +423,58 @@ def test_real_world_breakage_is_repaired_and_noted(
     assert any(note in n for n in notes), notes
     assert check(tree)
     assert load_in_btcpp(to_xml(tree, portable=True)) in ("SUCCESS", "FAILURE")
+
+
+@pytest.mark.parametrize(
+    ("node", "message"),
+    [
+        (Node(ACTION, "Move", (), "move to"), "root/Step 1: node ID 'move to' holds ' '"),
+        (Node(ACTION, "Spin", (), "nav2.Spin"), "node ID 'nav2.Spin' holds '.'"),
+        (Node(ACTION, "Go", (), "Go", (("goal.x", "1"),)), "port name 'goal.x' holds '.'"),
+        (Node("My:Control", "c", (Node(ACTION, "a"), Node(ACTION, "b")), category=Category.CONTROL),
+         "root: node type 'My:Control' holds ':'"),
+    ],
+)
+def test_export_refuses_what_btcpp_forbids_in_ids(node: Node, message: str) -> None:
+    root = node if not node.is_leaf else Node("Sequence", "Task", (node,))
+    with pytest.raises(ExportError, match="which BehaviorTree.CPP forbids in IDs and port names") as info:
+        to_xml(TaskTree("Task", root))
+    assert message in str(info.value)
+    # Generated IDs never hold one: derived from any text, they load.
+    generated = TaskTree("T", Node("Sequence", "T", (Node(ACTION, "move to. the:shelf / now?"),)))
+    assert load_in_btcpp(to_xml(generated)) == "SUCCESS"
+
+
+def test_subtrees_kept_on_export_load_in_btcpp() -> None:
+    tree = from_xml(V3, source="v3.xml")
+    grasp = tree.root.children[1]
+    assert grasp.extra == {"subtree": "Grasp"}  # the boundary is remembered, also in JSON
+    assert treejson.loads(treejson.dumps(tree)) == tree
+    kept = to_xml(tree, subtrees=True)
+    doc = ET.fromstring(kept)
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Grasp"]
+    (call,) = doc.iter("SubTree")
+    assert call.attrib == {"ID": "Grasp", "_autoremap": "true"}
+    # The inlined ports already name the parent's keys: the block reads the same blackboard.
+    assert [c.attrib for c in doc.findall("BehaviorTree")[1][0]] == [
+        {"width": "{goal}"}, {"force": "5", "keep": "{private}"}]
+    assert from_xml(kept) == tree and to_xml(from_xml(kept), subtrees=True) == kept
+    assert to_xml(tree) == to_xml(from_xml(kept))  # inlining is still the default
+    portable = to_xml(tree, portable=True, subtrees=True)
+    for status in ("FAILURE", "SUCCESS"):
+        assert load_in_btcpp(portable, condition=status, subtrees=True) == status
+
+
+def test_subtree_calls_share_a_block_unless_their_ports_differ() -> None:
+    xml = """<root BTCPP_format="4" main_tree_to_execute="Main">
+      <BehaviorTree ID="Main"><Sequence>
+        <SubTree ID="Go" target="{a}"/><SubTree ID="Go" target="{a}"/><SubTree ID="Go" target="{b}"/>
+      </Sequence></BehaviorTree>
+      <BehaviorTree ID="Go"><Sequence><Walk to="{target}"/><Stop/></Sequence></BehaviorTree>
+    </root>"""
+    kept = to_xml(from_xml(xml), subtrees=True, portable=True)
+    doc = ET.fromstring(kept)
+    assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Go", "Go_2"]
+    assert [c.get("ID") for c in doc.iter("SubTree")] == ["Go", "Go", "Go_2"]
+    assert load_in_btcpp(kept, subtrees=True) == "SUCCESS"
+    assert from_xml(kept).root.children[2].children[0].ports == (("to", "{b}"),)
