@@ -16,8 +16,7 @@ from localbt.config import VERSION
 from localbt.errors import LocalBTError
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]},
-             invoke_without_command=True)
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, invoke_without_command=True)
 @click.version_option(VERSION, prog_name="localbt")
 @click.pass_context
 def cli(ctx: click.Context) -> None:

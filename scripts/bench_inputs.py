@@ -37,7 +37,9 @@ def _never(model: str | None) -> Any:
 def batch_seconds(lines: int, folder: Path) -> float:
     """A jsonl file of ``lines`` bad lines, read and run into a fresh folder."""
     jobs_file = folder / f"jobs-{lines}.jsonl"
-    jobs_file.write_text("".join(f'{{"id": "job-{i}", "task": ""}}\n' for i in range(lines)), encoding="utf-8")
+    jobs_file.write_text(
+        "".join(f'{{"id": "job-{i}", "task": ""}}\n' for i in range(lines)), encoding="utf-8"
+    )
     began = time.perf_counter()
     jobs = read_jobs(jobs_file)
     run_batch(jobs, folder / f"out-{lines}", _never, progress=Progress(len(jobs), _Quiet()))
@@ -47,8 +49,10 @@ def batch_seconds(lines: int, folder: Path) -> float:
 def name_seconds(chars: int) -> float:
     """Humanize and import a tree whose name is ``chars`` capitals (the former worst case)."""
     name = "A" * chars
-    xml = (f'<root BTCPP_format="4" main_tree_to_execute="{name}"><BehaviorTree ID="{name}">'
-           '<Sequence><Action ID="PickCup"/><Action ID="PlaceCup"/></Sequence></BehaviorTree></root>')
+    xml = (
+        f'<root BTCPP_format="4" main_tree_to_execute="{name}"><BehaviorTree ID="{name}">'
+        '<Sequence><Action ID="PickCup"/><Action ID="PlaceCup"/></Sequence></BehaviorTree></root>'
+    )
     began = time.perf_counter()
     humanize(name)
     humanize("Ab" * (chars // 2))
@@ -60,9 +64,13 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         small, large = batch_seconds(1_000, folder), batch_seconds(10_000, folder)
-    print(f"jobs file   1,000 lines: {small:6.2f} s   10,000 lines: {large:6.2f} s   ratio {large / small:5.1f}")
+    print(
+        f"jobs file   1,000 lines: {small:6.2f} s   10,000 lines: {large:6.2f} s   ratio {large / small:5.1f}"
+    )
     small, large = name_seconds(100_000), name_seconds(1_000_000)
-    print(f"name      100,000 chars: {small:6.2f} s   1,000,000 chars: {large:6.2f} s   ratio {large / small:5.1f}")
+    print(
+        f"name      100,000 chars: {small:6.2f} s   1,000,000 chars: {large:6.2f} s   ratio {large / small:5.1f}"
+    )
     return 0
 
 

@@ -9,8 +9,9 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 
-def load_in_btcpp(xml: str, *, condition: str = "FAILURE", tick: bool = True,
-                  subtrees: bool = False) -> str:
+def load_in_btcpp(
+    xml: str, *, condition: str = "FAILURE", tick: bool = True, subtrees: bool = False
+) -> str:
     """Create the tree in BehaviorTree.CPP with stub nodes and tick it once: the status.
 
     ``tick=False`` only creates the tree ("LOADED"): trees with unbounded loops would never

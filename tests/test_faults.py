@@ -66,7 +66,7 @@ def test_an_unexpected_exception_in_one_job_is_recorded(tmp_path: Path) -> None:
 
 def test_a_non_utf8_profile_is_a_one_line_job_error(tmp_path: Path) -> None:
     from localbt.construction.capabilities import load_profile
-    from localbt.errors import UsageError, FormatError
+    from localbt.errors import FormatError, UsageError
 
     profile = tmp_path / "robot.yaml"
     profile.write_bytes(b"name: r\nverbs: [pick\xff]\n")
@@ -77,9 +77,15 @@ def test_a_non_utf8_profile_is_a_one_line_job_error(tmp_path: Path) -> None:
 def test_yaml_alias_bomb_gives_a_short_error(tmp_path: Path) -> None:
     bomb = ['a: &a ["x","x","x","x","x","x","x","x","x"]']
     for i in range(1, 9):
-        bomb.append(f"{chr(97 + i)}: &{chr(97 + i)} [*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, "
-                    f"*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}]")
-    text = "jobs:\n  - task: Pack boxes\n    id: bomb\n    " + "\n    ".join(bomb) + "\n    verbs: *i\n"
+        bomb.append(
+            f"{chr(97 + i)}: &{chr(97 + i)} [*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, "
+            f"*{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}, *{chr(96 + i)}]"
+        )
+    text = (
+        "jobs:\n  - task: Pack boxes\n    id: bomb\n    "
+        + "\n    ".join(bomb)
+        + "\n    verbs: *i\n"
+    )
     text += "  - task: Pack boxes\n    id: bomb2\n    phases: *i\n"
     jobs_file = tmp_path / "jobs.yaml"
     jobs_file.write_text(text, encoding="utf-8")
@@ -98,7 +104,7 @@ def test_shown_is_bounded() -> None:
     assert len(shown(nested)) <= 80
     assert len(shown("y" * 10**6)) <= 80
     assert shown("\ud800") == "'\\ud800'"
-    big = 10 ** 4000 * 10 ** 1000
+    big = 10**4000 * 10**1000
     assert len(shown(big)) <= 80
 
 
@@ -114,7 +120,9 @@ def test_resume_redoes_a_job_whose_task_or_options_changed(tmp_path: Path) -> No
     out = tmp_path / "out"
     run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2)], out, ScriptedGenerator())
     gen = ScriptedGenerator()
-    report = run([Job("a", "Pack shoes", 1), Job("b", "Make tea", 2, {"phases": 2})], out, gen, resume=True)
+    report = run(
+        [Job("a", "Pack shoes", 1), Job("b", "Make tea", 2, {"phases": 2})], out, gen, resume=True
+    )
     assert [o.status for o in report.outcomes] == ["ok", "ok"]
     assert json.loads((out / "a" / "tree.json").read_text())["task"] == "Pack shoes"
     gen = ScriptedGenerator()
@@ -164,7 +172,9 @@ def test_force_leaves_what_localbt_did_not_make(tmp_path: Path) -> None:
     (out / ".old-b").mkdir()
     (out / ".old-b" / "keep.txt").write_text("precious")
     (out / ".mine.tmp").write_text("precious")
-    report = run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2)], out, ScriptedGenerator(), force=True)
+    report = run(
+        [Job("a", "Pack boxes", 1), Job("b", "Make tea", 2)], out, ScriptedGenerator(), force=True
+    )
     assert report.outcomes[0].status == "error"
     assert "was not made by localbt" in report.outcomes[0].error
     assert (mine / "notes.txt").read_text() == "precious"
@@ -180,8 +190,12 @@ def test_a_job_folder_that_is_a_symlink_or_a_file_is_a_one_line_error(tmp_path: 
     out.mkdir()
     (out / "a").symlink_to(elsewhere)
     (out / "b").write_text("a file")
-    report = run([Job("a", "Pack boxes", 1), Job("b", "Make tea", 2), Job("c", "Make tea", 3)], out,
-                 ScriptedGenerator(), force=True)
+    report = run(
+        [Job("a", "Pack boxes", 1), Job("b", "Make tea", 2), Job("c", "Make tea", 3)],
+        out,
+        ScriptedGenerator(),
+        force=True,
+    )
     assert [o.status for o in report.outcomes] == ["error", "error", "ok"]
     assert "is a symlink" in report.outcomes[0].error and "is a file" in report.outcomes[1].error
     assert (elsewhere / "keep.txt").is_file() and (out / "b").read_text() == "a file"
@@ -213,15 +227,33 @@ def test_a_second_run_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
     out.mkdir()
     jobs_file = tmp_path / "jobs.txt"
     jobs_file.write_text("Pack boxes\n", encoding="utf-8")
-    holder = subprocess.Popen([sys.executable, "-c", HOLDER, str(out / outdir.LOCK_FILE)],
-                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLDER, str(out / outdir.LOCK_FILE)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         assert holder.stdout is not None and holder.stdout.readline().strip() == "locked"
         env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
         proc = subprocess.run(
-            [sys.executable, "-m", "localbt", "run", str(jobs_file), "--out", str(out), "--resume",
-             "--model", str(tmp_path / "no-such-model.gguf")],
-            capture_output=True, text=True, timeout=300, env=env, stdin=subprocess.DEVNULL,
+            [
+                sys.executable,
+                "-m",
+                "localbt",
+                "run",
+                str(jobs_file),
+                "--out",
+                str(out),
+                "--resume",
+                "--model",
+                str(tmp_path / "no-such-model.gguf"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            env=env,
+            stdin=subprocess.DEVNULL,
         )
     finally:
         holder.communicate("", timeout=30)
@@ -261,8 +293,9 @@ def test_many_instant_jobs_cost_linear_time(tmp_path: Path) -> None:
     assert time.monotonic() - began < 20
 
 
-def test_cli_run_reports_an_unwritable_out_folder_in_one_line(tmp_path: Path,
-                                                              capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_run_reports_an_unwritable_out_folder_in_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
     jobs_file = tmp_path / "jobs.txt"
@@ -285,27 +318,38 @@ def _chain_json(levels: int) -> dict[str, Any]:
 def _subtree_chain(levels: int) -> str:
     parts = ['<root BTCPP_format="4" main_tree_to_execute="T0">']
     for i in range(levels):
-        parts.append(f'<BehaviorTree ID="T{i}"><Sequence name="s{i}"><SubTree ID="T{i + 1}"/></Sequence></BehaviorTree>')
-    parts.append(f'<BehaviorTree ID="T{levels}"><Action ID="Pick" name="Pick the cup"/></BehaviorTree></root>')
+        parts.append(
+            f'<BehaviorTree ID="T{i}"><Sequence name="s{i}"><SubTree ID="T{i + 1}"/></Sequence></BehaviorTree>'
+        )
+    parts.append(
+        f'<BehaviorTree ID="T{levels}"><Action ID="Pick" name="Pick the cup"/></BehaviorTree></root>'
+    )
     return "".join(parts)
 
 
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ('{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": NaN}}',
-         "NaN is not a JSON number"),
-        ('{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": -Infinity}}',
-         "-Infinity is not a JSON number"),
-        ('{"format": "localbt.tree/1", "task": "t\\ud800", "root": {"type": "Action", "name": "x"}}',
-         "lone surrogate"),
+        (
+            '{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": NaN}}',
+            "NaN is not a JSON number",
+        ),
+        (
+            '{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "x", "w": -Infinity}}',
+            "-Infinity is not a JSON number",
+        ),
+        (
+            '{"format": "localbt.tree/1", "task": "t\\ud800", "root": {"type": "Action", "name": "x"}}',
+            "lone surrogate",
+        ),
         (json.dumps(_chain_json(300)), "nested deeper than 256 levels"),
         ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
     ],
     ids=["nan", "infinity", "surrogate", "depth-cap", "json-depth"],
 )
-def test_validate_refuses_what_the_other_commands_refuse(tmp_path: Path, text: str, message: str,
-                                                         capsys: pytest.CaptureFixture[str]) -> None:
+def test_validate_refuses_what_the_other_commands_refuse(
+    tmp_path: Path, text: str, message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "tree.json"
     path.write_text(text, encoding="utf-8")
     for command in (["validate", str(path)], ["export", str(path), "--to", "xml"]):
@@ -314,19 +358,26 @@ def test_validate_refuses_what_the_other_commands_refuse(tmp_path: Path, text: s
         assert message in err and err.count("\n") == 1 and str(path) in err
 
 
-def test_the_json_reader_caps_nodes_like_the_xml_reader(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_json_reader_caps_nodes_like_the_xml_reader(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     from localbt.errors import FormatError
     from localbt.formats import treejson
 
     monkeypatch.setattr(treejson, "MAX_NODES", 50)
     kids = [{"type": "Action", "name": f"Pick the cup {i}"} for i in range(60)]
-    doc = {"format": "localbt.tree/1", "task": "t", "root": {"type": "Sequence", "name": "s", "children": kids}}
+    doc = {
+        "format": "localbt.tree/1",
+        "task": "t",
+        "root": {"type": "Sequence", "name": "s", "children": kids},
+    }
     with pytest.raises(FormatError, match="more than 50 nodes"):
         treejson.loads(json.dumps(doc))
 
 
-def test_a_tree_at_the_depth_cap_validates_exports_and_ticks(tmp_path: Path,
-                                                             capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_tree_at_the_depth_cap_validates_exports_and_ticks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "deep.json"
     path.write_text(json.dumps(_chain_json(256)), encoding="utf-8")
     assert main(["validate", str(path)]) == 0
@@ -336,14 +387,17 @@ def test_a_tree_at_the_depth_cap_validates_exports_and_ticks(tmp_path: Path,
     assert "Traceback" not in capsys.readouterr().err
 
 
-def test_a_subtree_chain_of_200_levels_is_a_one_line_error(tmp_path: Path,
-                                                           capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_subtree_chain_of_200_levels_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "chain.xml"
     path.write_text(_subtree_chain(200), encoding="utf-8")
     for command in (["validate", str(path)], ["export", str(path), "--to", "json"]):
         assert main(command) == 1
         err = capsys.readouterr().err
-        assert "nested deeper than 256 levels after inlining subtrees" in err and err.count("\n") == 1
+        assert (
+            "nested deeper than 256 levels after inlining subtrees" in err and err.count("\n") == 1
+        )
     small = tmp_path / "small.xml"
     small.write_text(_subtree_chain(60), encoding="utf-8")
     assert main(["validate", str(small)]) == 0
@@ -357,8 +411,9 @@ def _nested_repeats(levels: int) -> str:
 
 
 @pytest.mark.parametrize("engine", ["btcpp", "pytrees"])
-def test_one_tick_is_bounded_in_node_visits(tmp_path: Path, engine: str,
-                                            capsys: pytest.CaptureFixture[str]) -> None:
+def test_one_tick_is_bounded_in_node_visits(
+    tmp_path: Path, engine: str, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "loops.xml"
     path.write_text(_nested_repeats(16), encoding="utf-8")
     began = time.monotonic()
@@ -378,7 +433,9 @@ def test_the_trace_cap_holds_inside_one_tick(engine: str) -> None:
     assert len(result.trace) == 50 and result.status == "SUCCESS"
 
 
-def test_export_to_an_unwritable_place_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_export_to_an_unwritable_place_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "deep.json"
     path.write_text(json.dumps(_chain_json(3)), encoding="utf-8")
     blocker = tmp_path / "file"
@@ -393,7 +450,9 @@ def test_export_to_an_unwritable_place_is_one_line(tmp_path: Path, capsys: pytes
 KB_SOURCE = Path(__file__).resolve().parents[1] / "kb"
 
 
-def test_kb_add_refuses_an_id_another_file_holds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_kb_add_refuses_an_id_another_file_holds(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     kb = tmp_path / "kb"
     kb.mkdir()
     doc = json.loads((KB_SOURCE / "tea-making.json").read_text(encoding="utf-8"))
@@ -408,7 +467,9 @@ def test_kb_add_refuses_an_id_another_file_holds(tmp_path: Path, capsys: pytest.
     assert main(["kb", "list", "--kb", str(kb)]) == 0
 
 
-def test_kb_search_queries_file_not_utf8_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_kb_search_queries_file_not_utf8_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     queries = tmp_path / "q.txt"
     queries.write_bytes(b"make tea\nbad \xff line\n")
     assert main(["kb", "search", "--queries", str(queries)]) == 1
@@ -417,8 +478,9 @@ def test_kb_search_queries_file_not_utf8_is_one_line(tmp_path: Path, capsys: pyt
 
 
 @pytest.mark.parametrize("content", ["[1]", '{"x": 1}', "7", "{"])
-def test_a_cache_file_that_is_not_an_object_is_no_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
-                                                        content: str) -> None:
+def test_a_cache_file_that_is_not_an_object_is_no_cache(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, content: str
+) -> None:
     from localbt.kb import index as kbindex
     from localbt.llm import presets
 
@@ -430,7 +492,9 @@ def test_a_cache_file_that_is_not_an_object_is_no_cache(tmp_path: Path, monkeypa
     model.write_bytes(b"GGUF" + b"\0" * 100)
     assert presets.file_sha256(model) == presets.sha256_file(model)
     (tmp_path / kbindex.MANIFEST).write_text(content, encoding="utf-8")
-    assert not kbindex.is_fresh(kbindex.read_manifest(tmp_path), {"format": kbindex.MANIFEST_FORMAT})
+    assert not kbindex.is_fresh(
+        kbindex.read_manifest(tmp_path), {"format": kbindex.MANIFEST_FORMAT}
+    )
     assert kbindex.load(tmp_path, {"format": kbindex.MANIFEST_FORMAT}) is None
 
 

@@ -54,8 +54,13 @@ def locked(out: Path) -> Iterator[None]:
 
 def fingerprint(task: str, options: Mapping[str, Any], model: object) -> str:
     """What a job's files depend on: its task, its merged options, the model and the version."""
-    spec = {"format": MARKER_FORMAT, "version": VERSION, "task": task,
-            "options": dict(sorted(options.items())), "model": model}
+    spec = {
+        "format": MARKER_FORMAT,
+        "version": VERSION,
+        "task": task,
+        "options": dict(sorted(options.items())),
+        "model": model,
+    }
     data = json.dumps(spec, sort_keys=True, ensure_ascii=True, default=str)
     return hashlib.sha256(data.encode("ascii")).hexdigest()
 
@@ -91,11 +96,17 @@ def is_ours(folder: Path) -> bool:
 def check_replaceable(folder: Path) -> None:
     """Refuse, in one line, to replace a path localbt did not make."""
     if folder.is_symlink():
-        raise LocalBTError(f"{folder} is a symlink, not a job folder of localbt: remove it or use another --out")
+        raise LocalBTError(
+            f"{folder} is a symlink, not a job folder of localbt: remove it or use another --out"
+        )
     if folder.exists() and not folder.is_dir():
-        raise LocalBTError(f"{folder} is a file, not a job folder of localbt: remove it or use another --out")
+        raise LocalBTError(
+            f"{folder} is a file, not a job folder of localbt: remove it or use another --out"
+        )
     if folder.exists() and not is_ours(folder):
-        raise LocalBTError(f"{folder} was not made by localbt (no {MARKER_FILE}): remove it or use another --out")
+        raise LocalBTError(
+            f"{folder} was not made by localbt (no {MARKER_FILE}): remove it or use another --out"
+        )
 
 
 def is_complete(folder: Path, print_: str | None) -> bool:
@@ -110,7 +121,9 @@ def is_complete(folder: Path, print_: str | None) -> bool:
         return False
     try:
         json.loads((folder / "tree.json").read_text(encoding="utf-8"))
-        xmlsafe.parse((folder / "tree.xml").read_text(encoding="utf-8"), source=str(folder / "tree.xml"))
+        xmlsafe.parse(
+            (folder / "tree.xml").read_text(encoding="utf-8"), source=str(folder / "tree.xml")
+        )
         return bool((folder / "tree.txt").read_text(encoding="utf-8").strip())
     except (OSError, ValueError, RecursionError, XMLImportError):
         return False

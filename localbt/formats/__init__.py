@@ -83,7 +83,9 @@ def check_visits(root: Node, limits: TickLimits, label: str) -> None:
         key = _LOOP_PORTS.get(node.type)
         if key is not None:
             cycles = next((v for k, v in node.ports if k == key), "1")
-            inner *= max(1, int(cycles)) if cycles.strip().lstrip("-").isdigit() else limits.loop_limit
+            inner *= (
+                max(1, int(cycles)) if cycles.strip().lstrip("-").isdigit() else limits.loop_limit
+            )
         done[id(node)] = min(1 + inner, cap + 1)
     if done[id(root)] > cap:
         raise ExportError(

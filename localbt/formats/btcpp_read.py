@@ -27,7 +27,16 @@ from localbt.formats.btcpp_nodes import (
     is_condition_name,
 )
 from localbt.formats.xmlsafe import Element, parse
-from localbt.tree import ACTION, BUILTIN_DECORATORS, CONDITION, MAX_DEPTH, Category, Node, TaskTree, validate
+from localbt.tree import (
+    ACTION,
+    BUILTIN_DECORATORS,
+    CONDITION,
+    MAX_DEPTH,
+    Category,
+    Node,
+    TaskTree,
+    validate,
+)
 from localbt.tree import MAX_NODES as TREE_MAX_NODES
 
 #: Attributes of a ``<SubTree>`` element that are not port remappings.

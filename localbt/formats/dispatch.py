@@ -29,16 +29,16 @@ _TEXT: dict[str, Callable[[TaskTree], str]] = {
 FORMATS: tuple[str, ...] = ("json", "xml", "txt", "ascii", "pytrees", "dot", *IMAGE_FORMATS)
 
 
-def render(tree: TaskTree, fmt: str, *, portable: bool = False,
-           subtrees: bool = False) -> str | bytes:
+def render(
+    tree: TaskTree, fmt: str, *, portable: bool = False, subtrees: bool = False
+) -> str | bytes:
     """``tree`` in format ``fmt``: bytes for a picture, else text (see :func:`render_text`)."""
     if fmt in IMAGE_FORMATS:
         return render_image(tree, fmt)
     return render_text(tree, fmt, portable=portable, subtrees=subtrees)
 
 
-def render_text(tree: TaskTree, fmt: str, *, portable: bool = False,
-                subtrees: bool = False) -> str:
+def render_text(tree: TaskTree, fmt: str, *, portable: bool = False, subtrees: bool = False) -> str:
     """``tree`` in a text format (``portable`` and ``subtrees`` apply to ``xml``: see
     ``btcpp_write``)."""
     if fmt == "xml":

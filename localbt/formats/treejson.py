@@ -13,11 +13,20 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from localbt.errors import FormatError, ParseError, shown
+from localbt.errors import FormatError, ParseError
 from localbt.files import TextFileKind, atomic_write_text, read_text_file
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
-from localbt.tree import MAX_DEPTH, MAX_NODES, Category, Node, SourceRef, TaskTree, child_segment, validate
+from localbt.tree import (
+    MAX_DEPTH,
+    MAX_NODES,
+    Category,
+    Node,
+    SourceRef,
+    TaskTree,
+    child_segment,
+    validate,
+)
 
 FORMAT = "localbt.tree/1"
 

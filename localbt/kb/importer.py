@@ -39,7 +39,6 @@ DEFAULT_DOMAIN = "imported"
 GENERIC_TASKS = frozenset({"maintree", "main", "behaviortree", "tree", "root", "untitled"})
 
 
-
 @dataclass
 class ImportReport:
     """What ``import_paths`` made: good entries, and one (file, reason) per bad file."""
@@ -128,7 +127,11 @@ def summarize_phases(root: Node) -> list[list[str]]:
 
 
 def import_xml(
-    text: str, *, entry_id: str, domain: str = DEFAULT_DOMAIN, source: str = "<xml>",
+    text: str,
+    *,
+    entry_id: str,
+    domain: str = DEFAULT_DOMAIN,
+    source: str = "<xml>",
     tree: str | None = None,
 ) -> TaskTree:
     """One KB entry from BehaviorTree.CPP XML text (``XMLImportError``/``KBError`` if unusable);
@@ -175,7 +178,10 @@ def _xml_files(paths: Iterable[str | Path]) -> list[tuple[Path, str | None]]:
 
 
 def import_paths(
-    paths: Iterable[str | Path], *, domain: str = DEFAULT_DOMAIN, taken: Iterable[str] = (),
+    paths: Iterable[str | Path],
+    *,
+    domain: str = DEFAULT_DOMAIN,
+    taken: Iterable[str] = (),
     tree: str | None = None,
 ) -> ImportReport:
     """Import every XML file (``tree``: that BehaviorTree of each); a bad file is recorded with
@@ -195,8 +201,7 @@ def import_paths(
             continue
         try:
             text = file.read_text(encoding="utf-8")
-            entry = import_xml(text, entry_id=entry_id, domain=domain, source=str(file),
-                               tree=tree)
+            entry = import_xml(text, entry_id=entry_id, domain=domain, source=str(file), tree=tree)
         except (OSError, UnicodeDecodeError) as exc:
             report.errors.append((str(file), f"cannot read: {exc}"))
             continue

@@ -154,20 +154,20 @@ class Decoder(ABC):
         the text the model saw, ``max_tokens`` the budget it had, ``sampling`` what it used,
         ``refused`` the lines the guard sent back."""
         record = CallRecord(
-                purpose=request.purpose,
-                prompt=prompt,
-                output=completion.text,
-                prompt_tokens=completion.prompt_tokens,
-                completion_tokens=completion.completion_tokens,
-                seconds=completion.seconds,
-                grammar_sha256=grammar_sha256(request.grammar),
-                model=self.model_id,
-                finish_reason=completion.finish_reason,
-                max_tokens=max_tokens,
-                sampling=sampling.to_json(),
-                grammar=request.grammar,
-                refused=list(refused),
-            )
+            purpose=request.purpose,
+            prompt=prompt,
+            output=completion.text,
+            prompt_tokens=completion.prompt_tokens,
+            completion_tokens=completion.completion_tokens,
+            seconds=completion.seconds,
+            grammar_sha256=grammar_sha256(request.grammar),
+            model=self.model_id,
+            finish_reason=completion.finish_reason,
+            max_tokens=max_tokens,
+            sampling=sampling.to_json(),
+            grammar=request.grammar,
+            refused=list(refused),
+        )
         self.calls.append(record)
         if self.on_call is not None:
             self.on_call(record)
