@@ -6,11 +6,14 @@
         <AttachTheCPUToTheMotherboard name="Attach the CPU to the motherboard"/>
         <Sequence name="Connect the CPU fan to the motherboard">
           <PlaceTheCPUOnTheMotherboard name="Place the CPU on the motherboard"/>
-          <PickUpTheCPUFan name="Pick up the CPU fan"/>
-          <DropTheCPUFan name="Drop the CPU fan"/>
-          <Fallback name="Move the CPU to the left or right position">
-            <IfReachesLeftOrRightPosition name="if reaches left or right position"/>
-            <MoveTheCPUToTheLeftOrRightPosition name="Move the CPU to the left or right position"/>
+          <Fallback name="Pull the CPU fan to the motherboard">
+            <IfReachesMotherboard name="if reaches motherboard"/>
+            <PullTheCPUFanToTheMotherboard name="Pull the CPU fan to the motherboard"/>
+          </Fallback>
+          <PickUpTheCPUFanAndPlaceItOnTheMotherboard name="Pick up the CPU fan and place it on the motherboard"/>
+          <Fallback name="Drop the CPU fan to the motherboard and place it on theCPU">
+            <IfReachesMotherboardAndPlaceItOnTheCPU name="if reaches motherboard and place it on theCPU"/>
+            <DropTheCPUFanToTheMotherboardAndPlaceItOnTheCPU name="Drop the CPU fan to the motherboard and place it on theCPU"/>
           </Fallback>
         </Sequence>
         <SecureTheCPUWithScrews name="Secure the CPU with screws"/>
@@ -55,9 +58,8 @@
   </BehaviorTree>
   <TreeNodesModel>
     <Action ID="AttachTheCPUToTheMotherboard"/>
-    <Action ID="DropTheCPUFan"/>
-    <Action ID="MoveTheCPUToTheLeftOrRightPosition"/>
-    <Action ID="PickUpTheCPUFan"/>
+    <Action ID="DropTheCPUFanToTheMotherboardAndPlaceItOnTheCPU"/>
+    <Action ID="PickUpTheCPUFanAndPlaceItOnTheMotherboard"/>
     <Action ID="PlaceTheCPUInTheMotherboard"/>
     <Action ID="PlaceTheCPUOnTheMotherboard"/>
     <Action ID="PlaceTheGraphicsCardInTheMotherboard"/>
@@ -67,13 +69,15 @@
     <Action ID="PlaceTheHardDriveOnTheMotherboard"/>
     <Action ID="PlaceTheRAMInTheMotherboard"/>
     <Action ID="PlaceTheRAMOnTheMotherboard"/>
+    <Action ID="PullTheCPUFanToTheMotherboard"/>
     <Action ID="PullTheHardDriveToTheLeft"/>
     <Action ID="PushTheHardDriveToTheRight"/>
     <Action ID="SecureTheCPUWithScrews"/>
     <Action ID="SecureTheHardDriveWithScrews"/>
     <Action ID="SecureTheRAMWithScrews"/>
     <Condition ID="IfReachesLeft"/>
-    <Condition ID="IfReachesLeftOrRightPosition"/>
+    <Condition ID="IfReachesMotherboard"/>
+    <Condition ID="IfReachesMotherboardAndPlaceItOnTheCPU"/>
     <Condition ID="IfReachesRight"/>
   </TreeNodesModel>
 </root>
