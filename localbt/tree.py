@@ -99,6 +99,9 @@ class Node:
     category: Category | None = None
     #: JSON keys of this node that localbt does not know, kept so a JSON round trip loses nothing.
     extra: Mapping[str, Any] = field(default_factory=dict, hash=False, compare=True)
+    #: The palette skill a generated leaf is bound to (``localbt.construction.skills``); its
+    #: ``id`` is then the skill's node ID and its ``ports`` the skill's arguments.
+    skill: str | None = None
 
     @property
     def kind(self) -> Category:

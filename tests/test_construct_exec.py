@@ -55,7 +55,10 @@ def _check_runs(tree: TaskTree) -> None:
     assert len(bt.trace) == len(expected)
     # With conditions answering SUCCESS every Fallback is skipped: no guarded Action runs.
     skip = tick(tree, engine="btcpp", condition_status="SUCCESS")
-    guarded = sum(1 for _, n in walk(tree.root) if n.type == FALLBACK)
+    # A guarded step may be a decomposed Sequence: all its leaves are skipped.
+    falls = [(p, n) for p, n in walk(tree.root) if n.type == FALLBACK]
+    outer = [n for p, n in falls if not any(p.startswith(q + "/") for q, _ in falls)]
+    guarded = sum(len(leaves(n.children[1])) for n in outer)
     assert skip.status == "SUCCESS" and len(skip.trace) == len(expected) - guarded
 
 

@@ -10,11 +10,22 @@ import pytest
 
 from localbt.construction.capabilities import RobotProfile
 from localbt.config import DEFAULT_VERBS
-from localbt.construction.construct import construct
+from dataclasses import replace
+
+from localbt.construction.construct import construct as construct_with_palette
+from localbt.construction.palette import default_palette
 from localbt.errors import UsageError
 from localbt.construction.expansion import EXPANDED, KEPT, PRIMITIVE, VERBS, normalize
 from localbt.llm.fake import FakeDecoder
 from localbt.tree import ACTION, SEQUENCE, TaskTree, three_layer, validate, walk
+
+#: The default palette without its decompositions: every non-primitive step goes to the decoder.
+LLM_ONLY = replace(default_palette(), decompositions={})
+
+
+def construct(*args, **kw):  # type: ignore[no-untyped-def]
+    """Construction by the LLM strategies alone (tests/test_skills.py covers decomposition)."""
+    return construct_with_palette(*args, palette=LLM_ONLY, **kw)
 
 pytestmark = pytest.mark.encoder
 

@@ -76,7 +76,7 @@ def test_json_round_trip_is_lossless(tree: TaskTree) -> None:
 @pytest.mark.parametrize(
     ("mutate", "needle"),
     [
-        (lambda d: d.update(format="localbt.tree/2"), "format is 'localbt.tree/2'"),
+        (lambda d: d.update(format="localbt.tree/9"), "format is 'localbt.tree/9'"),
         (lambda d: d.pop("task"), "missing 'task'"),
         (lambda d: d.pop("root"), "missing 'root'"),
         (lambda d: d["root"]["children"][0]["children"][1].pop("name"),

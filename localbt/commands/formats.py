@@ -11,6 +11,8 @@ from pathlib import Path
 
 import click
 
+from localbt.construction.palette import load_palette
+from localbt.construction.skills import unbound_steps
 from localbt.errors import UsageError
 from localbt.files import atomic_write_bytes, atomic_write_text, read_text_file
 from localbt.formats.dispatch import render
@@ -63,23 +65,39 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
               default="failure", show_default=True, help="What every stub Condition returns.")
 @click.option("--max-ticks", type=click.IntRange(1, 100_000), default=100, show_default=True,
               help="Stop ticking the root after this many ticks.")
-def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int) -> None:
+@click.option("--profile", "palette_path", default=None, metavar="FILE",
+              type=click.Path(path_type=Path, dir_okay=False),
+              help="btcpp: register only this skill palette's nodes (YAML, JSON or TreeNodesModel XML).")
+def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
+         palette_path: Path | None) -> None:
     """Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order."""
     tree = read_tree(tree_path)
+    palette = load_palette(palette_path) if palette_path is not None else None
     result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
-                      max_ticks=max_ticks)
+                      max_ticks=max_ticks, palette=palette)
     for line in result.lines():
         click.echo(line)
 
 
 @click.command("validate")
 @click.argument("file_path", metavar="FILE", type=click.Path(path_type=Path, dir_okay=False))
-def validate(file_path: Path) -> None:
+@click.option("--profile", "palette_path", default=None, metavar="PALETTE",
+              type=click.Path(path_type=Path, dir_okay=False),
+              help="Also list the leaves no skill of this palette covers (one line each).")
+def validate(file_path: Path, palette_path: Path | None) -> None:
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
+    palette = load_palette(palette_path) if palette_path is not None else None
     tree = read_tree(file_path)
     is_xml = looks_like_xml(file_path, read_text_file(file_path, TREE_FILE))
-    kind = "BehaviorTree.CPP XML" if is_xml else "localbt.tree/1"
+    version = 2 if any(n.skill is not None for _, n in walk(tree.root)) else 1
+    kind = "BehaviorTree.CPP XML" if is_xml else f"localbt.tree/{version}"
     nodes = sum(1 for _ in walk(tree.root))
     notes = tree.extra.get("import_notes") or []
     repaired = f", {len(notes)} repair{'s' if len(notes) != 1 else ''}" if notes else ""
     click.echo(f"{file_path}: OK ({kind}, {nodes} nodes, depth {depth(tree.root)}{repaired})")
+    if palette is not None:
+        uncovered = unbound_steps(tree.root, palette)
+        click.echo(f"{len(uncovered)} leaf/leaves not covered by palette {palette.name!r}"
+                   + (":" if uncovered else ""))
+        for line in uncovered:
+            click.echo(f"  {line}")

@@ -8,14 +8,12 @@ in code. The default profile is the paper's L with the threshold calibrated for 
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from localbt.config import DEFAULT_VERBS
+from localbt.construction.palette import Palette, default_palette, load_palette, parse_mapping
 from localbt.errors import FormatError, UsageError
 from localbt.text import is_verb_name
 
@@ -43,6 +41,12 @@ class RobotProfile:
     verbs: tuple[str, ...] = DEFAULT_VERBS
     threshold: float = DEFAULT_THRESHOLD
     encoding: str = DEFAULT_ENCODING
+    #: The robot's skill nodes; None means the default palette (``localbt.construction.palette``).
+    palette: Palette | None = field(default=None, compare=False)
+
+    @property
+    def skills(self) -> Palette:
+        return self.palette or default_palette()
 
     def __post_init__(self) -> None:
         if not self.verbs:
@@ -66,7 +70,7 @@ class RobotProfile:
             )
 
     def with_verbs(self, verbs: tuple[str, ...]) -> RobotProfile:
-        return RobotProfile(self.name, verbs, self.threshold, self.encoding)
+        return RobotProfile(self.name, verbs, self.threshold, self.encoding, self.palette)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -74,6 +78,7 @@ class RobotProfile:
             "verbs": list(self.verbs),
             "threshold": self.threshold,
             "encoding": self.encoding,
+            "palette": self.skills.name,
         }
 
 
@@ -95,26 +100,34 @@ def parse_verbs(text: str) -> tuple[str, ...]:
     return verbs
 
 
+def profile_of_palette(palette: Palette) -> RobotProfile:
+    """The profile of a skill palette: its Actions' verbs are L."""
+    if not palette.verbs:
+        raise UsageError(f"palette {palette.name!r} has no Action with a verb")
+    try:
+        return RobotProfile(
+            name=palette.name, verbs=palette.verbs,
+            threshold=DEFAULT_THRESHOLD if palette.threshold is None else palette.threshold,
+            encoding=palette.encoding or DEFAULT_ENCODING, palette=palette,
+        )
+    except UsageError as exc:
+        raise FormatError(f"palette {palette.name!r}: {exc}") from None
+
+
 def load_profile(path: str | Path) -> RobotProfile:
     """Read a profile file (``.yaml``/``.yml`` or ``.json``): ``name``, ``verbs``, optional
-    ``threshold`` and ``encoding``. Errors name the file and the field."""
+    ``threshold`` and ``encoding``; or a skill palette (a file with ``skills``, or a
+    BehaviorTree.CPP TreeNodesModel ``.xml``). Errors name the file and the field."""
     p = Path(path)
+    if p.suffix.lower() == ".xml":
+        return profile_of_palette(load_palette(p))
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
         raise UsageError(f"cannot read robot profile {p}: {exc.strerror or exc}") from None
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise FormatError(f"{p}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
-    else:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-            raise FormatError(f"{p}{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+    data = parse_mapping(text, p)
+    if isinstance(data, dict) and "skills" in data:
+        return profile_of_palette(load_palette(p))
     if not isinstance(data, dict):
         raise FormatError(f"{p}: a robot profile must be a mapping with 'verbs'")
     unknown = sorted(set(data) - {"name", "verbs", "threshold", "encoding"})

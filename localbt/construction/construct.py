@@ -17,6 +17,7 @@ from localbt.construction.capabilities import RobotProfile, default_profile
 from localbt.construction.conditions import is_guarded
 from localbt.config import DEFAULT_EXPAND_DEPTH
 from localbt.construction.expansion import Expander, StepReport
+from localbt.construction.palette import Palette
 from localbt.llm.base import Decoder
 from localbt.tree import ACTION, Node, TaskTree, child_segment, validate, walk
 
@@ -51,6 +52,8 @@ class ConstructionResult:
             "primitive_leaves": sum(r.primitive for r in leaves),
             "primitive_rate": round(self.primitive_rate, 4),
             "expanded": sum(r.how in ("expanded", "verbs") for r in self.steps),
+            "decomposed": sum(r.how == "decomposed" for r in self.steps),
+            "bound_leaves": sum(r.skill is not None for r in leaves),
             "kept_non_primitive": sum(not r.primitive for r in leaves),
             "conditions": sum(r.condition is not None for r in self.steps),
             "depth_counts": {str(k): v for k, v in self.depth_counts.items()},
@@ -70,12 +73,14 @@ def construct(
     depth_limit: int = DEFAULT_EXPAND_DEPTH,
     steps: tuple[int, int] = (2, 6),
     settings: Any = None,
+    palette: Palette | None = None,
 ) -> ConstructionResult:
     """The complete tree of ``fragment``: every Action grounded, non-primitive ones expanded by
     ``strategy`` ("recursive", "verbs" or "none") with ``source`` in the prompt, conditions added.
 
     ``steps`` bounds the sub-steps of one expansion; ``settings`` is passed to the decoder call
-    (``localbt.generation.fragment.GenerationSettings``).
+    (``localbt.generation.fragment.GenerationSettings``); ``palette`` (default: the profile's)
+    binds leaves to skills and decomposes composite verbs without a decoder call.
     """
     profile = profile or default_profile()
     expander = Expander(
@@ -86,6 +91,7 @@ def construct(
         depth_limit=depth_limit,
         steps=steps,
         settings=settings,
+        palette=palette,
     )
 
     def rebuild(node: Node, path: str, guarded: bool) -> Node:
@@ -109,4 +115,6 @@ def construct(
         "depth_limit": depth_limit,
         "profile": profile.to_json(),
     }
+    if palette is not None:
+        extra["construction"]["profile"]["palette"] = palette.name
     return ConstructionResult(tree=replace(fragment, root=root, extra=extra), steps=expander.reports)

@@ -21,6 +21,8 @@ from typing import Any, NamedTuple
 from localbt.construction.capabilities import RobotProfile
 from localbt.construction.conditions import condition_text, guard
 from localbt.construction.grounding import GroundedStep, best_match, ground_step, prime
+from localbt.construction.palette import Palette
+from localbt.construction.skills import bind_action, bind_condition, decompose
 from localbt.errors import DecodeError, UsageError
 from localbt.generation.fragment import decode_phases
 from localbt.generation.grammar import GrammarSpec
@@ -35,6 +37,10 @@ PRIMITIVE = "primitive"  # kept as an Action: its verb is a capability
 EXPANDED = "expanded"  # replaced by a Sequence of sub-steps (recursive strategy)
 VERBS = "verbs"  # replaced by a Sequence of verb-restricted sub-steps
 KEPT = "kept"  # not primitive, but left as an Action; ``note`` says why
+DECOMPOSED = "decomposed"  # replaced by the palette's decomposition of its verb (no decoder call)
+#: Which way each ``how`` went, for the step report: the palette, the model, or neither.
+WAYS: dict[str, str] = {PRIMITIVE: "primitive", DECOMPOSED: "decomposed", EXPANDED: "llm",
+                        VERBS: "llm", KEPT: "kept"}
 
 
 def normalize(step: str) -> str:
@@ -69,13 +75,19 @@ class StepReport:
     condition: str | None = None  # the Condition added above the step, if any
     substeps: int = 0
     note: str | None = None  # why a step was kept, or that an answer was reused
+    skill: str | None = None  # the palette skill the leaf is bound to, if any
 
     @property
     def is_final_leaf(self) -> bool:
         return self.how in (PRIMITIVE, KEPT)
 
+    @property
+    def way(self) -> str:
+        """"primitive", "decomposed" (palette), "llm" (decoder) or "kept"."""
+        return WAYS[self.how]
+
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        return {**asdict(self), "way": self.way}
 
 
 class Grade(NamedTuple):
@@ -89,13 +101,13 @@ class Grade(NamedTuple):
 
     def report(
         self, path: str, *, how: str, depth: int, condition: str | None, note: str | None,
-        substeps: int = 0,
+        substeps: int = 0, skill: str | None = None,
     ) -> StepReport:
         """The step's report: this grade and what construction did with the step."""
         return StepReport(
             path=path, step=self.step, verb=self.grounded.verb, best_verb=self.best_verb,
             score=round(self.score, 4), primitive=self.primitive, how=how, depth=depth,
-            condition=condition, substeps=substeps, note=note,
+            condition=condition, substeps=substeps, note=note, skill=skill,
         )
 
 
@@ -112,6 +124,7 @@ class Expander:
         depth_limit: int = 3,
         steps: tuple[int, int] = (2, 6),
         settings: Any = None,
+        palette: Palette | None = None,
     ) -> None:
         if strategy not in STRATEGIES:
             raise UsageError(f"expansion strategy {strategy!r} is not one of {', '.join(STRATEGIES)}")
@@ -124,6 +137,7 @@ class Expander:
         self.depth_limit = depth_limit
         self.steps = steps
         self.settings = settings
+        self.palette = palette or profile.skills
         self.reports: list[StepReport] = []
         self._answers: dict[str, list[str] | str] = {}
         self._reused: set[str] = set()
@@ -148,7 +162,16 @@ class Expander:
         node: Node = action(step)
         how, note, children = PRIMITIVE if grade.primitive else KEPT, None, 0
         key = normalize(step)
-        if not grade.primitive:
+        # The palette is explicit knowledge and wins over the encoder: a verb a skill realizes
+        # binds to it, a verb with a decomposition decomposes even when it sounds primitive.
+        direct = self.palette.for_verb(grade.grounded.verb) is not None
+        parts = None if direct or self.strategy == "none" else decompose(
+            grade.grounded, self.palette)
+        if parts:
+            node, how, children = self._decomposed(step, parts, path, depth), DECOMPOSED, len(parts)
+        elif grade.primitive:
+            node = bind_action(node, grade.grounded, self.palette, grade.best_verb)
+        else:
             if self.strategy == "none":
                 note = "expansion off (strategy none)"
             elif key in ancestors or action_key(step) in ancestors:
@@ -186,10 +209,27 @@ class Expander:
                             notes.append("answer reused from an identical step")
                         note = "; ".join(notes) or None
         report = grade.report(
-            path, how=how, depth=depth, condition=cond, note=note, substeps=children
+            path, how=how, depth=depth, condition=cond, note=note, substeps=children,
+            skill=node.skill,
         )
         self.reports.insert(slot, report)
-        return guard(node, cond) if cond else node
+        return self._guard(node, cond, grade.grounded) if cond else node
+
+    def _guard(self, node: Node, cond: str, g: GroundedStep) -> Node:
+        """Fallback(palette Condition of ``cond``, ``node``)."""
+        guarded = guard(node, cond)
+        check = bind_condition(cond, g, self.palette)
+        return guarded.with_children([check, *guarded.children[1:]])
+
+    def _decomposed(self, step: str, parts: list[Node], path: str, depth: int) -> Node:
+        """The Sequence of the palette's decomposition of ``step``, with one report per part."""
+        for i, part in enumerate(parts, 1):
+            g = ground_step(part.name)
+            self.reports.append(StepReport(
+                path=f"{path}/Step {i}", step=part.name, verb=g.verb, best_verb=g.verb,
+                score=1.0, primitive=True, how=PRIMITIVE, depth=depth + 1, skill=part.skill,
+            ))
+        return sequence(step, parts)
 
     def prime(self, steps: list[str]) -> None:
         """Embed the verbs of ``steps`` in one batch before they are tested one by one."""
@@ -277,6 +317,9 @@ class Expander:
         how, note = PRIMITIVE, None
         if not grade.primitive:
             how, note = KEPT, "verb-restricted answer is not primitive"
-        self.reports.append(grade.report(path, how=how, depth=depth, condition=cond, note=note))
         node = action(sub)
-        return guard(node, cond) if cond else node
+        if grade.primitive:
+            node = bind_action(node, grade.grounded, self.palette, grade.best_verb)
+        self.reports.append(grade.report(path, how=how, depth=depth, condition=cond, note=note,
+                                         skill=node.skill))
+        return self._guard(node, cond, grade.grounded) if cond else node

@@ -1,11 +1,13 @@
 """Stub runs in the real BehaviorTree.CPP (``behaviortreepy``), one engine of ``formats.ticking``.
 
 The tree is exported portable (``btcpp_write``), so a stock factory with only stub leaves and
-stub decorators registered loads it.
+stub decorators registered loads it. The stubs declare no ports (behaviortreepy registers
+simple nodes only), so skill arguments travel as ``_p.<port>`` attributes in that file.
 """
 
 from __future__ import annotations
 
+from localbt.construction.palette import Palette
 from localbt.errors import ExportError
 from localbt.formats import TickLimits, TickResult, tick_ready, tick_root
 from localbt.formats.btcpp_nodes import BUILTIN_LEAVES, assign_ids, is_custom
@@ -18,11 +20,14 @@ def _first_line(exc: RuntimeError) -> str:
     return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
 
 
-def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> TickResult:
+def run_stubs(
+    tree: TaskTree, condition_status: str, limits: TickLimits, *, palette: Palette | None = None
+) -> TickResult:
     """Load ``tree`` (portable v4 XML) into BehaviorTree.CPP with stub leaves and tick it.
 
     Actions succeed, Conditions return ``condition_status``, custom decorators pass their
-    child's status through (see :func:`localbt.formats.ticking.tick`).
+    child's status through (see :func:`localbt.formats.ticking.tick`). With ``palette``, only
+    the palette's skills are registered: a leaf no skill covers is refused, as on the robot.
     """
     status_name = condition_status.upper()
     if status_name not in ("SUCCESS", "FAILURE"):
@@ -33,7 +38,7 @@ def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> Tick
         raise ExportError(f"BehaviorTree.CPP bindings (behaviortreepy) missing: {exc}") from None
 
     ready = TaskTree(task=tree.task, root=tick_ready(tree.root, limits.loop_limit))
-    xml = to_xml(ready, portable=True)
+    xml = to_xml(ready, portable=True, palette=palette)
     ids = assign_ids(ready.root)
     trace: list[tuple[str, str]] = []
     factory = bt.BehaviorTreeFactory()
@@ -50,7 +55,15 @@ def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> Tick
     def decorator_stub(child_status, node):  # type: ignore[no-untyped-def]
         return child_status
 
+    for skill in palette.skills if palette is not None else ():
+        registered.add(skill.id)
+        if skill.kind == CONDITION:
+            factory.register_simple_condition(skill.id, leaf_stub(cond, status_name))
+        else:
+            factory.register_simple_action(skill.id, leaf_stub(bt.NodeStatus.SUCCESS, "SUCCESS"))
     for _, node in walk(ready.root):
+        if node.is_leaf and palette is not None:
+            continue
         if node.is_leaf:
             ident = node.id if node.id is not None else ids[(node.type, node.name)]
             if ident in BUILTIN_LEAVES or ident in registered:

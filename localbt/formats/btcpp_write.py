@@ -11,6 +11,11 @@ Condition and custom control/decorator, so Groot2 opens the file. Two modes:
   nodes are written as ``_p.<port>`` (BehaviorTree.CPP ignores attributes starting with ``_`` but
   would refuse ports its stubs do not declare). The reader (``btcpp_read``) undoes both, so either
   file reads back to the same tree.
+
+Leaves bound to a palette skill (``Node.skill``) are written as the skill's node with their
+arguments as ports (``<Pick object="CPU fan" name="Pick up the CPU fan"/>``) and the skill is
+declared with the palette's ports, directions and descriptions; ``palette`` defaults to the
+default palette. Steps no skill covers keep an ID derived from their text.
 """
 
 from __future__ import annotations
@@ -19,6 +24,7 @@ import re
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from localbt.construction.palette import DIRECTIONS, Palette, Skill, default_palette
 from localbt.errors import ExportError
 from localbt.formats.btcpp_nodes import (
     BUILTIN_COMPOSITES,
@@ -106,11 +112,31 @@ def _attr(value: str, path: str) -> str:
 class _Model:
     kind: str
     ports: set[str] = field(default_factory=set)
+    skill: Skill | None = None
 
 
-def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
-    """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable``)."""
+def _declaration(ident: str, model: _Model) -> list[str]:
+    """The TreeNodesModel lines of one node: a palette skill with its own ports, else inputs."""
+    head = f'    <{model.kind} ID="{_attr(ident, "TreeNodesModel")}"'
+    if model.skill is not None:
+        ports = [(DIRECTIONS[p.direction], p.name, p.description) for p in model.skill.ports]
+    else:
+        ports = [("input_port", port, "") for port in sorted(model.ports)]
+    if not ports:
+        return [head + "/>"]
+    lines = [head + ">"]
+    for tag, name, desc in ports:
+        open_tag = f'      <{tag} name="{_attr(name, "TreeNodesModel")}"'
+        lines.append(f"{open_tag}>{_attr(desc, 'TreeNodesModel')}</{tag}>" if desc else open_tag + "/>")
+    lines.append(f"    </{model.kind}>")
+    return lines
+
+
+def to_xml(tree: TaskTree, *, portable: bool = False, palette: Palette | None = None) -> str:
+    """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable`` and
+    ``palette``)."""
     validate(tree.root)
+    skills = palette or default_palette()
     ids = assign_ids(tree.root)
     models: dict[str, _Model] = {}
     lines: list[str] = []
@@ -130,6 +156,9 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
             builtin = ident in BUILTIN_LEAVES
             if not builtin:
                 declare(ident, node.type, (k for k, _ in node.ports), path)
+                skill = skills.skill(node.skill) if node.skill else None
+                if skill is not None and skill.kind == node.type:
+                    models[ident].skill = skill
             hide_ports = portable and not builtin
             plain = (
                 bool(_XML_NAME.match(ident))
@@ -199,14 +228,7 @@ def to_xml(tree: TaskTree, *, portable: bool = False) -> str:
     if models:
         lines.append("  <TreeNodesModel>")
         for ident, model in sorted(models.items(), key=lambda kv: (order[kv[1].kind], kv[0])):
-            head = f'    <{model.kind} ID="{_attr(ident, "TreeNodesModel")}"'
-            if not model.ports:
-                lines.append(head + "/>")
-                continue
-            lines.append(head + ">")
-            for port in sorted(model.ports):
-                lines.append(f'      <input_port name="{_attr(port, "TreeNodesModel")}"/>')
-            lines.append(f"    </{model.kind}>")
+            lines.extend(_declaration(ident, model))
         lines.append("  </TreeNodesModel>")
     else:
         lines.append("  <TreeNodesModel/>")

@@ -11,6 +11,7 @@ give the same trace on the trees localbt generates (``localbt.formats.ticking.ti
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any
 
 from localbt.errors import ExportError
@@ -47,8 +48,14 @@ def to_pytrees(
     *,
     condition_status: str = "FAILURE",
     trace: list[tuple[str, str]] | None = None,
+    behaviours: Mapping[str, Callable[[Node], Any]] | None = None,
 ) -> py_trees.behaviour.Behaviour:
-    """The py_trees tree of ``tree``; stub leaves append (name, status) to ``trace`` when ticked."""
+    """The py_trees tree of ``tree``; stub leaves append (name, status) to ``trace`` when ticked.
+
+    ``behaviours`` maps a skill (leaf node ID, "Pick") to the user's factory: it receives the
+    leaf (its ``name`` sentence and ``ports``, e.g. ``node.port("object")``) and returns a
+    py_trees behaviour. Leaves whose ID is not in the mapping get stubs.
+    """
     import py_trees
     from py_trees.common import Status
 
@@ -77,6 +84,8 @@ def to_pytrees(
         name = node.name
         if node.is_leaf:
             ident = node.id or ""
+            if behaviours and ident in behaviours:
+                return behaviours[ident](node)
             if ident in _BUILTIN_RESULTS:
                 return Stub(name, _BUILTIN_RESULTS[ident], traced=False)
             return Stub(name, cond if node.type == CONDITION else "SUCCESS", traced=True)

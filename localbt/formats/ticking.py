@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from localbt.construction.palette import Palette
 from localbt.errors import ExportError
 from localbt.formats import TickLimits, TickResult, btcpp_run, pytrees
 from localbt.tree import TaskTree
@@ -29,6 +30,7 @@ def tick(
     max_ticks: int = 100,
     loop_limit: int = 3,
     max_trace: int = 10_000,
+    palette: Palette | None = None,
 ) -> TickResult:
     """Tick ``tree`` with stub leaves in ``engine`` ("pytrees" or "btcpp") until it stops.
 
@@ -37,8 +39,14 @@ def tick(
     ``max_ticks`` or once ``max_trace`` stub ticks are recorded (a tree that keeps running,
     e.g. under ``KeepRunningUntilFailure``, is reported with ``complete=False``). Loops are
     bounded by ``loop_limit`` and delays set to zero (see :func:`localbt.formats.tick_ready`).
+    ``palette`` (btcpp only): register only the palette's skills, as the robot's program would.
     """
     run = _ENGINES.get(engine)
     if run is None:
         raise ExportError(f"engine {engine!r} is not one of {', '.join(ENGINES)}")
-    return run(tree, condition_status, TickLimits(max_ticks, loop_limit, max_trace))
+    limits = TickLimits(max_ticks, loop_limit, max_trace)
+    if palette is not None:
+        if engine != "btcpp":
+            raise ExportError(f"a palette registers nodes in BehaviorTree.CPP: use engine btcpp, not {engine}")
+        return btcpp_run.run_stubs(tree, condition_status, limits, palette=palette)
+    return run(tree, condition_status, limits)

@@ -1,4 +1,7 @@
-"""``localbt.tree/1``: the JSON form of a :class:`~localbt.tree.TaskTree` (docs/formats.md).
+"""``localbt.tree/1`` and ``/2``: the JSON form of a :class:`~localbt.tree.TaskTree` (docs/formats.md).
+
+``/2`` adds, on leaves bound to a palette skill, ``skill`` (the node ID) and ``args`` (its
+ports); a tree is written as ``/2`` when it has such a leaf, as ``/1`` otherwise, and both read.
 
 Lossless: every field of the tree model and every key localbt does not know (document or node
 level) survive ``loads(dumps(t)) == t``. Output is stable: fixed key order (known keys first in
@@ -17,12 +20,14 @@ from localbt.errors import FormatError, ParseError
 from localbt.files import TextFileKind, atomic_write_text, read_text_file
 from localbt.formats.btcpp_read import from_xml
 from localbt.formats.btcpp_write import to_xml
-from localbt.tree import Category, Node, SourceRef, TaskTree, child_segment, validate
+from localbt.tree import Category, Node, SourceRef, TaskTree, child_segment, validate, walk
 
 FORMAT = "localbt.tree/1"
+FORMAT_V2 = "localbt.tree/2"
+FORMATS = (FORMAT, FORMAT_V2)
 
 _DOC_KEYS = ("format", "id", "task", "domain", "description", "source", "root")
-_NODE_KEYS = ("type", "name", "id", "category", "ports", "children")
+_NODE_KEYS = ("type", "name", "id", "skill", "category", "ports", "args", "children")
 _SOURCE_KEYS = ("id", "task", "score")
 
 #: Refuse documents larger than this: a tree file is kilobytes; a huge file is a mistake.
@@ -41,8 +46,10 @@ TREE_FILE = TextFileKind(
 
 def _node_obj(node: Node, path: str) -> dict[str, Any]:
     obj: dict[str, Any] = {"type": node.type, "name": node.name}
-    if node.id is not None:
+    if node.id is not None and node.id != node.skill:
         obj["id"] = node.id
+    if node.skill is not None:
+        obj["skill"] = node.skill
     if node.category is not None:
         obj["category"] = Category(node.category).value
     if node.ports:
@@ -51,7 +58,7 @@ def _node_obj(node: Node, path: str) -> dict[str, Any]:
             if key in ports:
                 raise FormatError(f"{path}: port {key!r} appears twice")
             ports[key] = value
-        obj["ports"] = ports
+        obj["args" if node.skill is not None else "ports"] = ports
     if node.children:
         obj["children"] = [
             _node_obj(c, f"{path}/{child_segment(c, i)}") for i, c in enumerate(node.children, 1)
@@ -65,7 +72,8 @@ def _node_obj(node: Node, path: str) -> dict[str, Any]:
 
 def to_obj(tree: TaskTree) -> dict[str, Any]:
     """The JSON object of ``tree`` (key order as written by :func:`dumps`)."""
-    doc: dict[str, Any] = {"format": FORMAT}
+    bound = any(n.skill is not None for _, n in walk(tree.root))
+    doc: dict[str, Any] = {"format": FORMAT_V2 if bound else FORMAT}
     if tree.id is not None:
         doc["id"] = tree.id
     doc["task"] = tree.task
@@ -124,7 +132,8 @@ def _node(obj: Any, path: str, where: str, depth: int) -> Node:
     type_ = _str(obj, "type", here)
     name = _str(obj, "name", here)
     assert type_ is not None and name is not None
-    node_id = _str(obj, "id", here, optional=True)
+    skill = _str(obj, "skill", here, optional=True)
+    node_id = _str(obj, "id", here, optional=True) or skill
     category: Category | None = None
     if obj.get("category") is not None:
         raw = obj["category"]
@@ -134,10 +143,11 @@ def _node(obj: Any, path: str, where: str, depth: int) -> Node:
             allowed = ", ".join(c.value for c in Category)
             raise FormatError(f"{here}: category {raw!r} is not one of {allowed}") from None
     ports: list[tuple[str, str]] = []
-    raw_ports = obj.get("ports")
+    port_key = "args" if skill is not None else "ports"
+    raw_ports = obj.get(port_key)
     if raw_ports is not None:
         if not isinstance(raw_ports, dict):
-            raise FormatError(f"{here}: 'ports' must be an object of strings")
+            raise FormatError(f"{here}: {port_key!r} must be an object of strings")
         for key, value in raw_ports.items():
             if not isinstance(value, str):
                 raise FormatError(
@@ -152,7 +162,7 @@ def _node(obj: Any, path: str, where: str, depth: int) -> Node:
         for i, child in enumerate(raw_children, 1):
             children.append(_node(child, f"{path}/{_segment(child, i)}", where, depth + 1))
     extra = {k: v for k, v in obj.items() if k not in _NODE_KEYS}
-    return Node(type_, name, tuple(children), node_id, tuple(ports), category, extra)
+    return Node(type_, name, tuple(children), node_id, tuple(ports), category, extra, skill)
 
 
 def from_obj(doc: Any, *, source: str = "<string>") -> TaskTree:
@@ -160,8 +170,8 @@ def from_obj(doc: Any, *, source: str = "<string>") -> TaskTree:
     if not isinstance(doc, dict):
         raise FormatError(f"{source}: a localbt.tree/1 document is a JSON object")
     fmt = doc.get("format")
-    if fmt != FORMAT:
-        raise FormatError(f"{source}: format is {fmt!r}, expected {FORMAT!r}")
+    if fmt not in FORMATS:
+        raise FormatError(f"{source}: format is {fmt!r}, expected {FORMAT!r} or {FORMAT_V2!r}")
     task = _str(doc, "task", source)
     assert task is not None
     if "root" not in doc:

@@ -28,6 +28,8 @@ class Element:
     line: int
     column: int
     children: list[Element] = field(default_factory=list)
+    #: The character data directly inside the element (a port's description), stripped.
+    text: str = ""
 
     def get(self, key: str, default: str | None = None) -> str | None:
         for k, v in self.attrs:
@@ -70,10 +72,16 @@ def parse(text: str, *, source: str = "<xml>") -> Element:
         stack.append(el)
 
     def end(tag: str) -> None:
-        stack.pop()
+        el = stack.pop()
+        el.text = el.text.strip()
+
+    def chars(data: str) -> None:
+        if stack:
+            stack[-1].text += data
 
     parser.StartElementHandler = start
     parser.EndElementHandler = end
+    parser.CharacterDataHandler = chars
     parser.StartDoctypeDeclHandler = lambda *a: refuse(
         "a DOCTYPE (entity declarations are not allowed)"
     )

@@ -1,0 +1,305 @@
+"""The robot's skill palette: the BehaviorTree.CPP nodes a robot really has (the paper's L, made
+concrete).
+
+A palette declares skills as BT nodes (ID, Action or Condition, ports with direction and
+description), the verbs each skill realizes, and how composite verbs decompose into skills.
+Generated leaves bind to these skills (``localbt.construction.skills``), so a tree uses a handful
+of node types that a robot programmer writes once, instead of one node type per sentence.
+
+Palettes load from YAML/JSON (``localbt/data/palette-default.yaml`` is the default) or from the
+``TreeNodesModel`` XML that ``BT::writeTreeNodesModelXML(factory)`` writes; a TreeNodesModel has
+no verbs, so each node realizes the verb read from its ID ("OpenDoor" realizes "open").
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import re
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from localbt.errors import FormatError, LocalBTError, UsageError
+from localbt.formats import xmlsafe
+
+ACTION_KIND = "Action"
+CONDITION_KIND = "Condition"
+DIRECTIONS: dict[str, str] = {"in": "input_port", "out": "output_port", "inout": "inout_port"}
+_PORT_TAGS = {tag: d for d, tag in DIRECTIONS.items()}
+_ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+_CAMEL_RE = re.compile(r"[A-Z][a-z0-9]*|[a-z0-9]+")
+_SKILL_KEYS = {"id", "kind", "ports", "verbs", "phrase", "description", "default"}
+_PALETTE_KEYS = {"name", "skills", "decompositions", "threshold", "encoding"}
+
+
+@dataclass(frozen=True)
+class Port:
+    """One port of a skill: ``name``, ``direction`` (in, out, inout) and what it means."""
+
+    name: str
+    direction: str = "in"
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Skill:
+    """One node of the palette.
+
+    ``verbs``: the step verbs it realizes ("pick", "pick up", "grab"); for a Condition, the words
+    of a condition text that select it ("reaches"). ``phrase``: how a decomposed sub-step reads
+    ("Pick up the {object}"). ``default``: the Condition used when no other one matches.
+    """
+
+    id: str
+    kind: str = ACTION_KIND
+    ports: tuple[Port, ...] = ()
+    verbs: tuple[str, ...] = ()
+    phrase: str = ""
+    description: str = ""
+    default: bool = False
+
+    @property
+    def port_names(self) -> tuple[str, ...]:
+        return tuple(p.name for p in self.ports)
+
+
+@dataclass(frozen=True)
+class Palette:
+    """A robot's skills and verb decompositions (verb -> skill IDs, in order)."""
+
+    name: str
+    skills: tuple[Skill, ...]
+    decompositions: dict[str, tuple[str, ...]] = field(default_factory=dict, hash=False)
+    threshold: float | None = None
+    encoding: str | None = None
+
+    def skill(self, ident: str) -> Skill | None:
+        return next((s for s in self.skills if s.id == ident), None)
+
+    @property
+    def actions(self) -> tuple[Skill, ...]:
+        return tuple(s for s in self.skills if s.kind == ACTION_KIND)
+
+    @property
+    def conditions(self) -> tuple[Skill, ...]:
+        return tuple(s for s in self.skills if s.kind == CONDITION_KIND)
+
+    @property
+    def verbs(self) -> tuple[str, ...]:
+        """The capability verbs L: each Action's first verb, once."""
+        return tuple(dict.fromkeys(s.verbs[0] for s in self.actions if s.verbs))
+
+    def for_verb(self, verb: str) -> Skill | None:
+        """The Action that realizes ``verb`` (the phrase, else its head word)."""
+        head = verb.split(" ", 1)[0]
+        for wanted in (verb, head):
+            for s in self.actions:
+                if wanted in s.verbs:
+                    return s
+        return None
+
+    def decomposition(self, verb: str) -> tuple[Skill, ...] | None:
+        """The skills ``verb`` decomposes into (the phrase, else its head word), or None."""
+        head = verb.split(" ", 1)[0]
+        ids = self.decompositions.get(verb) or self.decompositions.get(head)
+        if not ids:
+            return None
+        return tuple(s for s in (self.skill(i) for i in ids) if s is not None)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "name": self.name,
+            "skills": [
+                {
+                    "id": s.id, "kind": s.kind, "verbs": list(s.verbs),
+                    "ports": [{"name": p.name, "direction": p.direction,
+                               "description": p.description} for p in s.ports],
+                    **({"phrase": s.phrase} if s.phrase else {}),
+                    **({"description": s.description} if s.description else {}),
+                    **({"default": True} if s.default else {}),
+                }
+                for s in self.skills
+            ],
+            "decompositions": {k: list(v) for k, v in self.decompositions.items()},
+        }
+
+
+# --- loading --------------------------------------------------------------------------------
+
+
+def _fail(where: str, field_name: str, why: str) -> FormatError:
+    return FormatError(f"{where}: field '{field_name}' {why}")
+
+
+def _strings(value: Any, where: str, field_name: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        value = [v for v in value.split(",")]
+    if not isinstance(value, list) or not all(isinstance(v, str) and v.strip() for v in value):
+        raise _fail(where, field_name, "must be a list of non-empty strings")
+    return tuple(v.strip().lower() for v in value)
+
+
+def _port(raw: Any, where: str, field_name: str) -> Port:
+    if isinstance(raw, str):
+        raw = {"name": raw}
+    if not isinstance(raw, dict) or not isinstance(raw.get("name"), str):
+        raise _fail(where, field_name, "must be a port name or a mapping with 'name'")
+    unknown = sorted(set(raw) - {"name", "direction", "description"})
+    if unknown:
+        raise _fail(where, field_name, f"has unknown key(s) {', '.join(unknown)}")
+    direction = raw.get("direction", "in")
+    if direction not in DIRECTIONS:
+        raise _fail(where, f"{field_name}.direction", f"must be one of in, out, inout, not {direction!r}")
+    if not _ID_RE.match(raw["name"]) or raw["name"] in ("name", "ID"):
+        raise _fail(where, f"{field_name}.name", f"{raw['name']!r} is not a usable port name")
+    desc = raw.get("description", "")
+    if not isinstance(desc, str):
+        raise _fail(where, f"{field_name}.description", "must be a string")
+    return Port(raw["name"], direction, desc)
+
+
+def _skill(raw: Any, where: str, index: int) -> Skill:
+    at = f"skills[{index}]"
+    if not isinstance(raw, dict):
+        raise _fail(where, at, "must be a mapping with 'id'")
+    unknown = sorted(set(raw) - _SKILL_KEYS)
+    if unknown:
+        raise _fail(where, at, f"has unknown key(s) {', '.join(unknown)}")
+    ident = raw.get("id")
+    if not isinstance(ident, str) or not _ID_RE.match(ident):
+        raise _fail(where, f"{at}.id", f"must be a node ID (letters, digits, _), not {ident!r}")
+    kind = raw.get("kind", ACTION_KIND)
+    if kind not in (ACTION_KIND, CONDITION_KIND):
+        raise _fail(where, f"{at}.kind", f"must be Action or Condition, not {kind!r}")
+    ports_raw = raw.get("ports", [])
+    if not isinstance(ports_raw, list):
+        raise _fail(where, f"{at}.ports", "must be a list")
+    ports = tuple(_port(p, where, f"{at}.ports[{k}]") for k, p in enumerate(ports_raw))
+    if len({p.name for p in ports}) != len(ports):
+        raise _fail(where, f"{at}.ports", "names a port twice")
+    verbs = _strings(raw["verbs"], where, f"{at}.verbs") if "verbs" in raw else verbs_of_id(ident)
+    phrase = raw.get("phrase", "")
+    if not isinstance(phrase, str):
+        raise _fail(where, f"{at}.phrase", "must be a string")
+    for hole in re.findall(r"\{(\w+)\}", phrase):
+        if hole not in {p.name for p in ports}:
+            raise _fail(where, f"{at}.phrase", f"uses {{{hole}}}, which is not a port")
+    return Skill(ident, kind, ports, verbs, phrase, str(raw.get("description", "")),
+                 bool(raw.get("default", False)))
+
+
+def verbs_of_id(ident: str) -> tuple[str, ...]:
+    """The verb a node ID names: "OpenDoor" -> ("open",), "NavigateTo" -> ("navigate",)."""
+    words = [w.lower() for w in _CAMEL_RE.findall(ident)]
+    if words and words[0] == "is" and len(words) > 1:
+        return (words[1],)
+    return (words[0],) if words else ()
+
+
+def palette_from_data(data: Any, where: str, default_name: str) -> Palette:
+    """A palette from parsed YAML/JSON; errors name ``where`` and the field."""
+    if not isinstance(data, dict):
+        raise FormatError(f"{where}: a palette must be a mapping with 'skills'")
+    unknown = sorted(set(data) - _PALETTE_KEYS)
+    if unknown:
+        raise FormatError(f"{where}: unknown field(s) {', '.join(unknown)}")
+    name = data.get("name", default_name)
+    if not isinstance(name, str) or not name.strip():
+        raise _fail(where, "name", "must be a non-empty string")
+    raw_skills = data.get("skills")
+    if not isinstance(raw_skills, list) or not raw_skills:
+        raise _fail(where, "skills", "must be a non-empty list")
+    skills = tuple(_skill(s, where, i) for i, s in enumerate(raw_skills))
+    ids = [s.id for s in skills]
+    if len(set(ids)) != len(ids):
+        raise _fail(where, "skills", f"declares an ID twice: {sorted({i for i in ids if ids.count(i) > 1})}")
+    raw_dec = data.get("decompositions", {}) or {}
+    if not isinstance(raw_dec, dict):
+        raise _fail(where, "decompositions", "must map a verb to a list of skill IDs")
+    decompositions: dict[str, tuple[str, ...]] = {}
+    for verb, seq in raw_dec.items():
+        at = f"decompositions.{verb}"
+        if not isinstance(seq, list) or not seq or not all(isinstance(i, str) for i in seq):
+            raise _fail(where, at, "must be a non-empty list of skill IDs")
+        for ident in seq:
+            if ident not in ids:
+                raise _fail(where, at, f"names {ident!r}, which is not a skill of the palette")
+        decompositions[str(verb).strip().lower()] = tuple(seq)
+    threshold = data.get("threshold")
+    if threshold is not None and (isinstance(threshold, bool) or not isinstance(threshold, (int, float))):
+        raise _fail(where, "threshold", "must be a number")
+    encoding = data.get("encoding")
+    if encoding is not None and not isinstance(encoding, str):
+        raise _fail(where, "encoding", "must be a string")
+    return Palette(name.strip(), skills, decompositions,
+                   None if threshold is None else float(threshold), encoding)
+
+
+def palette_from_xml(text: str, where: str, default_name: str) -> Palette:
+    """A palette from a BehaviorTree.CPP ``TreeNodesModel`` (alone or inside ``<root>``)."""
+    try:
+        root = xmlsafe.parse(text, source=where)
+    except LocalBTError as exc:
+        raise FormatError(str(exc)) from None
+    model = root if root.tag == "TreeNodesModel" else next(
+        (c for c in root.children if c.tag == "TreeNodesModel"), None)
+    if model is None:
+        raise FormatError(f"{root.where(where)}: no <TreeNodesModel> element")
+    raw: list[dict[str, Any]] = []
+    for el in model.children:
+        if el.tag not in (ACTION_KIND, CONDITION_KIND):
+            continue  # controls, decorators and subtrees are not leaves to bind steps to
+        ident = el.get("ID")
+        if not ident:
+            raise FormatError(f"{el.where(where)}: <{el.tag}> has no ID attribute")
+        ports = []
+        for p in el.children:
+            if p.tag not in _PORT_TAGS:
+                raise FormatError(f"{p.where(where)}: <{p.tag}> in {ident} is not a port")
+            if not p.get("name"):
+                raise FormatError(f"{p.where(where)}: a port of {ident} has no name attribute")
+            ports.append({"name": p.get("name"), "direction": _PORT_TAGS[p.tag],
+                          "description": p.get("description") or p.text})
+        raw.append({"id": ident, "kind": el.tag, "ports": ports})
+    if not raw:
+        raise FormatError(f"{model.where(where)}: the TreeNodesModel declares no Action or Condition")
+    return palette_from_data({"name": default_name, "skills": raw}, where, default_name)
+
+
+def load_palette(path: str | Path) -> Palette:
+    """Read a palette file: ``.yaml``/``.yml``, ``.json`` or a TreeNodesModel ``.xml``."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"cannot read palette {p}: {getattr(exc, 'strerror', None) or exc}") from None
+    suffix = p.suffix.lower()
+    if suffix == ".xml":
+        return palette_from_xml(text, str(p), p.stem)
+    return palette_from_data(parse_mapping(text, p), str(p), p.stem)
+
+
+def parse_mapping(text: str, p: Path) -> Any:
+    """JSON for ``.json`` files, YAML otherwise; one-line errors with file:line:column."""
+    if p.suffix.lower() == ".json":
+        try:
+            return json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise FormatError(f"{p}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
+        raise FormatError(f"{p}{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+
+
+@functools.lru_cache(maxsize=1)
+def default_palette() -> Palette:
+    """The paper's primitives as parametrized nodes, with verb decompositions."""
+    text = resources.files("localbt").joinpath("data/palette-default.yaml").read_text("utf-8")
+    return palette_from_data(yaml.safe_load(text), "palette-default.yaml", "default")

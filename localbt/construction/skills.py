@@ -1,0 +1,150 @@
+"""Binding steps to the palette's skills: a leaf becomes ``Pick(object="CPU fan")``.
+
+Grounding reads a step into verb, object, complement and extra specification; here those parts
+fill the ports of the skill that realizes the verb. The object fills ``object``; the target is
+the noun phrase of a locative complement ("on the motherboard") or of a motion goal ("to the
+table"). A composite verb with a decomposition in the palette becomes its skills over the step's
+own object and target, with no decoder call; a skill whose port the step cannot fill is left out.
+The leaf keeps a sentence as its ``name``; its ``id``/``skill`` is the palette node.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+from localbt.construction.grounding import GroundedStep
+from localbt.construction.palette import Palette, Skill
+from localbt.text import ARTICLES
+from localbt.tree import ACTION, CONDITION, Node, walk
+
+#: Prepositions whose noun phrase is where the object goes (a ``target`` port).
+TARGET_PREPS = frozenset(
+    "on onto in into inside at to toward towards under over beside near against between behind "
+    "above below".split()
+)
+
+
+def noun_phrase(text: str) -> str:
+    """``"the CPU fan"`` -> ``"CPU fan"``: leading articles dropped."""
+    words = text.split()
+    while words and words[0].lower() in ARTICLES:
+        words = words[1:]
+    return " ".join(words)
+
+
+def target_of(g: GroundedStep) -> str:
+    """Where the step puts its object: a locative complement, else a motion goal; or ''."""
+    for part in (g.complement, g.extra):
+        if not part:
+            continue
+        words = part.split()
+        if words[0].lower() in TARGET_PREPS and len(words) > 1:
+            # Only the first phrase: "on the motherboard with care" -> "motherboard".
+            rest = []
+            for w in words[1:]:
+                if w.lower() in TARGET_PREPS or w.lower() in ("with", "using", "for", "until", "by"):
+                    break
+                rest.append(w)
+            phrase = noun_phrase(" ".join(rest))
+            if phrase:
+                return phrase
+    return ""
+
+
+def step_args(g: GroundedStep) -> dict[str, str]:
+    """The values a step offers to ports: ``object`` and ``target`` (empty when missing)."""
+    return {"object": noun_phrase(g.object), "target": target_of(g)}
+
+
+#: Port names that mean the step's object or target in users' palettes (``NavigateTo(goal)``).
+PORT_ALIASES: dict[str, str] = {
+    "goal": "target", "location": "target", "destination": "target", "place": "target",
+    "pose": "target", "container": "target", "surface": "target", "where": "target",
+    "item": "object", "obj": "object", "thing": "object", "door": "object",
+}
+
+
+def fill(skill: Skill, args: dict[str, str]) -> tuple[tuple[str, str], ...] | None:
+    """The skill's input ports filled from ``args``; None when an input port stays empty."""
+    ports = []
+    for p in skill.ports:
+        if p.direction == "out":
+            continue
+        value = args.get(p.name) or args.get(PORT_ALIASES.get(p.name, ""), "")
+        if not value:
+            return None
+        ports.append((p.name, value))
+    return tuple(ports)
+
+
+def bound(node: Node, skill: Skill, ports: tuple[tuple[str, str], ...]) -> Node:
+    """``node`` as an instance of ``skill`` with ``ports``; its name stays the sentence."""
+    return replace(node, id=skill.id, skill=skill.id, ports=ports)
+
+
+def bind_action(node: Node, g: GroundedStep, palette: Palette, best_verb: str = "") -> Node:
+    """The Action bound to the skill of its verb (or of ``best_verb``, the closest capability
+    verb); unchanged when no skill realizes it or the step cannot fill the skill's ports."""
+    args = step_args(g)
+    for verb in (g.verb, best_verb):
+        skill = palette.for_verb(verb) if verb else None
+        if skill is None:
+            continue
+        ports = fill(skill, args)
+        if ports is None and not args["target"]:
+            # "Move to the kitchen": no object, the goal is what is reached.
+            ports = fill(skill, {"object": args["object"] or "robot", "target": ""})
+        if ports is not None:
+            return bound(node, skill, ports)
+    return node
+
+
+def decompose(g: GroundedStep, palette: Palette) -> list[Node] | None:
+    """The sub-steps of a composite verb over the step's own object and target, or None."""
+    skills = palette.decomposition(g.verb)
+    if not skills:
+        return None
+    args = step_args(g)
+    if not args["object"]:
+        return None
+    kids = []
+    for skill in skills:
+        ports = fill(skill, args)
+        if ports is None:
+            continue
+        values = dict(ports)
+        name = (skill.phrase.format(**values) if skill.phrase
+                else " ".join([skill.id, *values.values()]))
+        kids.append(Node(ACTION, name, id=skill.id, skill=skill.id, ports=ports))
+    return kids or None
+
+
+def bind_condition(text: str, g: GroundedStep, palette: Palette) -> Node:
+    """The Condition ``text`` ("if reaches desired location") as a palette Condition: the one
+    whose words appear in the text, else the palette's default; unbound if it has none."""
+    node = Node(CONDITION, text)
+    words = {w.lower() for w in text.split()}
+    args = step_args(g)
+    body = text[3:] if text.lower().startswith("if ") else text
+    if not args["target"] and g.extra and g.extra.split()[0].lower() == "to":
+        args["target"] = noun_phrase(" ".join(g.extra.split()[1:]))
+    args["state"] = body
+    if not args["object"]:
+        args["object"] = args["target"] or "robot"
+    conds = palette.conditions
+    chosen = [c for c in conds if words & set(c.verbs)] + [c for c in conds if c.default]
+    for skill in chosen:
+        ports = fill(skill, args)
+        if ports is not None:
+            return bound(node, skill, ports)
+    return node
+
+
+def unbound_steps(root: Node, palette: Palette) -> list[str]:
+    """Leaves no palette skill covers (what ``localbt validate --profile`` lists)."""
+    ids = {s.id for s in palette.skills}
+    out = []
+    for path, node in walk(root):
+        if node.is_leaf and (node.id or "") not in ids:
+            out.append(f"{path}: {node.name}")
+    return out
