@@ -166,4 +166,4 @@ def test_generation_under_unshare_n(workdir: Path) -> None:
     )
     assert proc.returncode == 0, proc.stderr
     tree = json.loads((out / "001-chair-assembly-in-2-phases" / "tree.json").read_text())
-    assert tree["format"] == "localbt.tree/1" and len(tree["root"]["children"]) == 2
+    assert tree["format"] in ("localbt.tree/1", "localbt.tree/2") and len(tree["root"]["children"]) == 2

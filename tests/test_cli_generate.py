@@ -35,7 +35,7 @@ def test_json_is_one_document_with_source(fake: FakeDecoder, capsys: pytest.Capt
     assert main(["generate", "Desktop assembly", "--format", "json", "--best-of", "1", "--expand", "none"]) == 0
     out = capsys.readouterr().out
     doc = json.loads(out)  # exactly one JSON document, nothing else on stdout
-    assert doc["format"] == "localbt.tree/1"
+    assert doc["format"] in ("localbt.tree/1", "localbt.tree/2")  # /2 once a leaf is bound
     assert doc["task"] == "Desktop assembly"
     # Retrieval chose the source: the paper's desktop tree is the closest KB entry.
     assert doc["source"]["id"] == "desktop-assembly" and doc["source"]["task"] == "Desktop assembly"

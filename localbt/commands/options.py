@@ -56,7 +56,7 @@ _generation_stack = _stack(
                  help="Robot capability verbs, comma-separated (default: the profile's, "
                       f"else {','.join(DEFAULT_VERBS)})."),
     click.option("--profile", default=None, type=click.Path(dir_okay=False), metavar="FILE",
-                 help="Robot capability profile (YAML or JSON: name, verbs, threshold)."),
+                 help="Robot profile (YAML/JSON: name, verbs, threshold) or skill palette (YAML/JSON with skills, or TreeNodesModel XML)."),
 )
 
 

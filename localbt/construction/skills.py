@@ -18,10 +18,10 @@ from localbt.text import ARTICLES
 from localbt.tree import ACTION, CONDITION, Node, walk
 
 #: Prepositions whose noun phrase is where the object goes (a ``target`` port).
-TARGET_PREPS = frozenset(
-    "on onto in into inside at to toward towards under over beside near against between behind "
-    "above below".split()
-)
+TARGET_PREPS = frozenset({
+    "on", "onto", "in", "into", "inside", "at", "to", "toward", "towards", "under", "over",
+    "beside", "near", "against", "between", "behind", "above", "below",
+})
 
 
 def noun_phrase(text: str) -> str:
