@@ -3,77 +3,72 @@
   <BehaviorTree ID="DesktopAssembly">
     <Sequence name="Desktop assembly">
       <Sequence name="Phase 1">
-        <AttachTheCPUToTheMotherboard name="Attach the CPU to the motherboard"/>
-        <Sequence name="Connect the CPU fan to the motherboard">
-          <PlaceTheCPUOnTheMotherboard name="Place the CPU on the motherboard"/>
-          <PickUpTheCPUFan name="Pick up the CPU fan"/>
-          <DropTheCPUFan name="Drop the CPU fan"/>
-          <Fallback name="Move the CPU to the left or right position">
-            <IfReachesLeftOrRightPosition name="if reaches left or right position"/>
-            <MoveTheCPUToTheLeftOrRightPosition name="Move the CPU to the left or right position"/>
-          </Fallback>
+        <Sequence name="Attach the CPU to the motherboard">
+          <Pick name="Pick up the CPU" object="CPU"/>
+          <Move name="Move the CPU to the motherboard" object="CPU" target="motherboard"/>
+          <Place name="Place the CPU on the motherboard" object="CPU" target="motherboard"/>
+          <Push name="Push the CPU" object="CPU"/>
         </Sequence>
-        <SecureTheCPUWithScrews name="Secure the CPU with screws"/>
+        <Sequence name="Connect the CPU fan to the motherboard">
+          <Pick name="Pick up the CPU fan" object="CPU fan"/>
+          <Move name="Move the CPU fan to the motherboard" object="CPU fan" target="motherboard"/>
+          <Place name="Place the CPU fan on the motherboard" object="CPU fan" target="motherboard"/>
+          <Push name="Push the CPU fan" object="CPU fan"/>
+        </Sequence>
+        <Sequence name="Secure the CPU with screws">
+          <Push name="Push the CPU" object="CPU"/>
+        </Sequence>
       </Sequence>
       <Sequence name="Phase 2">
         <Sequence name="Connect the RAM to the motherboard">
-          <PlaceTheCPUOnTheMotherboard name="Place the CPU on the motherboard"/>
-          <PlaceTheRAMOnTheMotherboard name="Place the RAM on the motherboard"/>
-          <PlaceTheGraphicsCardOnTheMotherboard name="Place the graphics card on the motherboard"/>
-          <PlaceTheHardDriveOnTheMotherboard name="Place the hard drive on the motherboard"/>
+          <Pick name="Pick up the RAM" object="RAM"/>
+          <Move name="Move the RAM to the motherboard" object="RAM" target="motherboard"/>
+          <Place name="Place the RAM on the motherboard" object="RAM" target="motherboard"/>
+          <Push name="Push the RAM" object="RAM"/>
         </Sequence>
-        <SecureTheRAMWithScrews name="Secure the RAM with screws"/>
+        <Sequence name="Secure the RAM with screws">
+          <Push name="Push the RAM" object="RAM"/>
+        </Sequence>
         <Sequence name="Connect the graphics card to the motherboard">
-          <PlaceTheGraphicsCardInTheMotherboard name="Place the graphics card in the motherboard"/>
-          <PlaceTheCPUInTheMotherboard name="Place the CPU in the motherboard"/>
-          <PlaceTheHardDriveInTheMotherboard name="Place the hard drive in the motherboard"/>
-          <PlaceTheRAMInTheMotherboard name="Place the RAM in the motherboard"/>
+          <Pick name="Pick up the graphics card" object="graphics card"/>
+          <Move name="Move the graphics card to the motherboard" object="graphics card" target="motherboard"/>
+          <Place name="Place the graphics card on the motherboard" object="graphics card" target="motherboard"/>
+          <Push name="Push the graphics card" object="graphics card"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 3">
         <Sequence name="Connect the hard drive to the motherboard">
-          <PlaceTheHardDriveInTheMotherboard name="Place the hard drive in the motherboard"/>
-          <Fallback name="Pull the hard drive to the left">
-            <IfReachesLeft name="if reaches left"/>
-            <PullTheHardDriveToTheLeft name="Pull the hard drive to the left"/>
-          </Fallback>
-          <Fallback name="Push the hard drive to the right">
-            <IfReachesRight name="if reaches right"/>
-            <PushTheHardDriveToTheRight name="Push the hard drive to the right"/>
-          </Fallback>
-          <PlaceTheHardDriveInTheRightPosition name="Place the hard drive in the right position"/>
+          <Pick name="Pick up the hard drive" object="hard drive"/>
+          <Move name="Move the hard drive to the motherboard" object="hard drive" target="motherboard"/>
+          <Place name="Place the hard drive on the motherboard" object="hard drive" target="motherboard"/>
+          <Push name="Push the hard drive" object="hard drive"/>
         </Sequence>
-        <SecureTheHardDriveWithScrews name="Secure the hard drive with screws"/>
+        <Sequence name="Secure the hard drive with screws">
+          <Push name="Push the hard drive" object="hard drive"/>
+        </Sequence>
         <Sequence name="Install the hard drive on the motherboard">
-          <PlaceTheHardDriveOnTheMotherboard name="Place the hard drive on the motherboard"/>
-          <PlaceTheCPUOnTheMotherboard name="Place the CPU on the motherboard"/>
-          <PlaceTheRAMOnTheMotherboard name="Place the RAM on the motherboard"/>
-          <PlaceTheGraphicsCardOnTheMotherboard name="Place the graphics card on the motherboard"/>
+          <Pick name="Pick up the hard drive" object="hard drive"/>
+          <Move name="Move the hard drive to the motherboard" object="hard drive" target="motherboard"/>
+          <Place name="Place the hard drive on the motherboard" object="hard drive" target="motherboard"/>
+          <Push name="Push the hard drive" object="hard drive"/>
         </Sequence>
       </Sequence>
     </Sequence>
   </BehaviorTree>
   <TreeNodesModel>
-    <Action ID="AttachTheCPUToTheMotherboard"/>
-    <Action ID="DropTheCPUFan"/>
-    <Action ID="MoveTheCPUToTheLeftOrRightPosition"/>
-    <Action ID="PickUpTheCPUFan"/>
-    <Action ID="PlaceTheCPUInTheMotherboard"/>
-    <Action ID="PlaceTheCPUOnTheMotherboard"/>
-    <Action ID="PlaceTheGraphicsCardInTheMotherboard"/>
-    <Action ID="PlaceTheGraphicsCardOnTheMotherboard"/>
-    <Action ID="PlaceTheHardDriveInTheMotherboard"/>
-    <Action ID="PlaceTheHardDriveInTheRightPosition"/>
-    <Action ID="PlaceTheHardDriveOnTheMotherboard"/>
-    <Action ID="PlaceTheRAMInTheMotherboard"/>
-    <Action ID="PlaceTheRAMOnTheMotherboard"/>
-    <Action ID="PullTheHardDriveToTheLeft"/>
-    <Action ID="PushTheHardDriveToTheRight"/>
-    <Action ID="SecureTheCPUWithScrews"/>
-    <Action ID="SecureTheHardDriveWithScrews"/>
-    <Action ID="SecureTheRAMWithScrews"/>
-    <Condition ID="IfReachesLeft"/>
-    <Condition ID="IfReachesLeftOrRightPosition"/>
-    <Condition ID="IfReachesRight"/>
+    <Action ID="Move">
+      <input_port name="object">what to move</input_port>
+      <input_port name="target">where to move it</input_port>
+    </Action>
+    <Action ID="Pick">
+      <input_port name="object">what to pick up</input_port>
+    </Action>
+    <Action ID="Place">
+      <input_port name="object">what to place</input_port>
+      <input_port name="target">where to place it</input_port>
+    </Action>
+    <Action ID="Push">
+      <input_port name="object">what to push</input_port>
+    </Action>
   </TreeNodesModel>
 </root>
