@@ -13,6 +13,8 @@ from pathlib import Path
 
 import click
 
+from localbt.construction.palette import load_palette
+from localbt.construction.skills import unbound_steps
 from localbt.errors import UsageError
 from localbt.files import atomic_write_bytes, atomic_write_text, read_text_file
 from localbt.formats.dispatch import render
@@ -109,12 +111,16 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
               help="Stop ticking the root after this many ticks.")
 @_tree_option
 @_json_format_option
+@click.option("--profile", "palette_path", default=None, metavar="FILE",
+              type=click.Path(path_type=Path, dir_okay=False),
+              help="btcpp: register only this skill palette's nodes (YAML, JSON or TreeNodesModel XML).")
 def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
-         tree_id: str | None, out_fmt: str) -> None:
+         tree_id: str | None, out_fmt: str, palette_path: Path | None) -> None:
     """Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order."""
     tree = _read(tree_path, tree_id)[0]
+    palette = load_palette(palette_path) if palette_path is not None else None
     result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
-                      max_ticks=max_ticks)
+                      max_ticks=max_ticks, palette=palette)
     if out_fmt == "json":
         click.echo(json.dumps({
             "engine": result.engine, "status": result.status, "ticks": result.ticks,
@@ -130,15 +136,29 @@ def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
 @click.argument("file_path", metavar="FILE", type=click.Path(path_type=Path, dir_okay=False))
 @_tree_option
 @_json_format_option
-def validate(file_path: Path, tree_id: str | None, out_fmt: str) -> None:
+@click.option("--profile", "palette_path", default=None, metavar="PALETTE",
+              type=click.Path(path_type=Path, dir_okay=False),
+              help="Also list the leaves no skill of this palette covers (one line each).")
+def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: Path | None) -> None:
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
+    palette = load_palette(palette_path) if palette_path is not None else None
     tree, source, text = _read(file_path, tree_id)
-    kind = "BehaviorTree.CPP XML" if looks_like_xml(source, text) else "localbt.tree/1"
+    version = 2 if any(n.skill is not None for _, n in walk(tree.root)) else 1
+    kind = "BehaviorTree.CPP XML" if looks_like_xml(source, text) else f"localbt.tree/{version}"
     nodes = sum(1 for _ in walk(tree.root))
     notes = list(tree.extra.get("import_notes") or [])
+    uncovered = unbound_steps(tree.root, palette) if palette is not None else None
     if out_fmt == "json":
-        click.echo(json.dumps({"file": source, "ok": True, "format": kind, "nodes": nodes,
-                               "depth": depth(tree.root), "repairs": notes}, indent=2))
+        report = {"file": source, "ok": True, "format": kind, "nodes": nodes,
+                  "depth": depth(tree.root), "repairs": notes}
+        if uncovered is not None:
+            report["uncovered"] = uncovered
+        click.echo(json.dumps(report, indent=2))
         return
     repaired = f", {len(notes)} repair{'s' if len(notes) != 1 else ''}" if notes else ""
     click.echo(f"{source}: OK ({kind}, {nodes} nodes, depth {depth(tree.root)}{repaired})")
+    if palette is not None and uncovered is not None:
+        click.echo(f"{len(uncovered)} leaf/leaves not covered by palette {palette.name!r}"
+                   + (":" if uncovered else ""))
+        for line in uncovered:
+            click.echo(f"  {line}")
