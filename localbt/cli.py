@@ -2,7 +2,8 @@
 
 Subcommands live in ``localbt/commands/`` (one module per area). The heavy libraries (llama_cpp,
 torch, faiss, sentence_transformers, behaviortreepy, matplotlib) are imported only where they
-are used, inside functions, so that ``localbt --help`` answers instantly.
+are used, inside functions, and each command's module is imported only when that command runs
+(``localbt.commands.LazyGroup``), so that ``localbt --help`` answers instantly.
 """
 
 from __future__ import annotations
@@ -11,19 +12,15 @@ import sys
 
 import click
 
-from localbt.commands import COMMANDS
+from localbt.commands import LazyGroup
 from localbt.config import VERSION
 from localbt.errors import LocalBTError
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(VERSION, prog_name="localbt")
 def cli() -> None:
     """Turn a one-line robot task into a complete, executable behavior tree, offline."""
-
-
-for _command in COMMANDS:
-    cli.add_command(_command)
 
 
 def main(argv: list[str] | None = None) -> int:
