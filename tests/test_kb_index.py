@@ -42,8 +42,33 @@ def test_flat_is_exact_and_hnsw_is_close() -> None:
 def test_auto_kind_switches_above_the_limit(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(kbindex, "FLAT_LIMIT", 100)
     vecs = _unit(101, 16, 3)
-    assert kbindex.VectorIndex.build([str(i) for i in range(101)], vecs).kind == "hnsw"
+    assert kbindex.VectorIndex.build([str(i) for i in range(101)], vecs).kind == "ivf"
     assert kbindex.VectorIndex.build([str(i) for i in range(100)], vecs[:100]).kind == "flat"
+
+
+def test_ivf_is_close_and_persists() -> None:
+    vecs, queries = _unit(8000, 32, 4), _unit(50, 32, 5)
+    ids = [f"e{i}" for i in range(len(vecs))]
+    truth = np.argsort(-(queries @ vecs.T), axis=1, kind="stable")[:, :10]
+    ivf = kbindex.VectorIndex.build(ids, vecs, kind="ivf")
+    assert ivf.faiss_index.nlist == kbindex.ivf_cells(len(vecs)) == 205  # 39 points per cell
+    _, approx = ivf.search(queries, 10)
+    recall = np.mean([len(set(a) & set(t)) / 10 for a, t in zip(approx, truth)])
+    assert recall >= 0.95
+    again = kbindex.VectorIndex.from_bytes(ivf.to_bytes(), ids, "ivf")
+    assert again.faiss_index.nprobe == kbindex.IVF_NPROBE
+    assert np.array_equal(again.search(queries, 10)[1], approx)
+    assert np.allclose(again.vectors, vecs)
+
+
+def test_index_settings_are_part_of_the_manifest(monkeypatch: pytest.MonkeyPatch) -> None:
+    rows = [str(i) for i in range(kbindex.FLAT_LIMIT + 1)]
+    built = kbindex.expected_manifest("h", "enc", "v", rows)
+    assert built["index"] == {"kind": "ivf", "nlist": kbindex.ivf_cells(len(rows)),
+                              "nprobe": kbindex.IVF_NPROBE}
+    monkeypatch.setattr(kbindex, "IVF_NPROBE", kbindex.IVF_NPROBE + 1)
+    assert not kbindex.is_fresh(built, kbindex.expected_manifest("h", "enc", "v", rows))
+    assert kbindex.expected_manifest("h", "enc", "v", rows[:10])["index"] == {"kind": "flat"}
 
 
 @pytest.fixture()

@@ -2,8 +2,11 @@
 
 Exact inner-product search (``IndexFlatIP``) on unit vectors is cosine similarity with no
 approximation; it is used up to ``FLAT_LIMIT`` vectors, where one query scans ~30 MB in a few
-milliseconds. Above that an HNSW graph (``IndexHNSWFlat``, inner product) keeps queries
-sub-millisecond at a small recall cost (``scripts/bench_index.py`` measures both).
+milliseconds. Above that an inverted file (``IndexIVFFlat``, inner product, ``IVF_NLIST`` cells,
+``IVF_NPROBE`` of them scanned per query): on the clustered synthetic 100k-tree set of
+``scripts/bench_index.py`` it finds 0.967 of the exact nearest 10 in ~4.5 ms CPU per query,
+where HNSW stayed at 0.88 even with efSearch = 1024 (docs/retrieval.md). HNSW is still
+available (``kind="hnsw"``).
 
 The index lives in ``config.cache_dir()/index/<key>/`` (the shipped ``kb/`` may be read-only),
 ``key`` derived from the KB folder's absolute path. ``manifest.json`` records the encoder id, the
@@ -26,15 +29,38 @@ from localbt.files import atomic_write_bytes, atomic_write_text
 if TYPE_CHECKING:
     import numpy as np
 
-#: Up to this many vectors the index is exact (flat); above it, HNSW.
+#: Up to this many vectors the index is exact (flat); above it, IVF-Flat.
 FLAT_LIMIT = 20_000
 HNSW_M = 32
 HNSW_EF_CONSTRUCTION = 80
 HNSW_EF_SEARCH = 128
+#: IVF-Flat: inverted lists (k-means cells) and how many of them one query scans.
+IVF_NLIST = 1024
+IVF_NPROBE = 192
 
 MANIFEST = "manifest.json"
 INDEX_FILE = "vectors.faiss"
 MANIFEST_FORMAT = "localbt.index/1"
+
+
+def auto_kind(count: int) -> str:
+    """The index the KB uses for ``count`` vectors: exact up to ``FLAT_LIMIT``, else IVF-Flat."""
+    return "flat" if count <= FLAT_LIMIT else "ivf"
+
+
+def ivf_cells(count: int) -> int:
+    """IVF cells for ``count`` vectors: ``IVF_NLIST``, fewer when a cell would get under the
+    39 training points per cell that FAISS's k-means asks for."""
+    return max(1, min(IVF_NLIST, count // 39))
+
+
+def settings(count: int) -> dict[str, Any]:
+    """What the index for ``count`` vectors is built with (a persisted one built otherwise is
+    stale)."""
+    kind = auto_kind(count)
+    if kind == "ivf":
+        return {"kind": kind, "nlist": ivf_cells(count), "nprobe": IVF_NPROBE}
+    return {"kind": kind}
 
 
 @dataclass
@@ -48,7 +74,7 @@ class VectorIndex:
 
     @classmethod
     def build(cls, ids: list[str], vectors: np.ndarray, kind: str = "auto") -> VectorIndex:
-        """``kind``: "flat", "hnsw", or "auto" (flat up to ``FLAT_LIMIT`` vectors)."""
+        """``kind``: "flat", "ivf", "hnsw", or "auto" (``auto_kind``)."""
         import faiss
         import numpy as np
 
@@ -57,15 +83,23 @@ class VectorIndex:
         vecs = np.ascontiguousarray(vectors, dtype=np.float32)
         dim = int(vecs.shape[1]) if vecs.ndim == 2 else 0
         if kind == "auto":
-            kind = "flat" if len(ids) <= FLAT_LIMIT else "hnsw"
+            kind = auto_kind(len(ids))
         if kind == "flat":
             index = faiss.IndexFlatIP(dim)
         elif kind == "hnsw":
             index = faiss.IndexHNSWFlat(dim, HNSW_M, faiss.METRIC_INNER_PRODUCT)
             index.hnsw.efConstruction = HNSW_EF_CONSTRUCTION
             index.hnsw.efSearch = HNSW_EF_SEARCH
+        elif kind == "ivf":
+            quantizer = faiss.IndexFlatIP(dim)
+            nlist = ivf_cells(len(vecs))
+            index = faiss.IndexIVFFlat(quantizer, dim, nlist, faiss.METRIC_INNER_PRODUCT)
+            index.cp.seed = 1234  # same cells every build
+            if len(vecs):
+                index.train(vecs)
+            index.nprobe = min(IVF_NPROBE, nlist)
         else:
-            raise KBError(f"index: unknown kind {kind!r} (flat, hnsw or auto)")
+            raise KBError(f"index: unknown kind {kind!r} (flat, hnsw, ivf or auto)")
         if len(vecs):
             index.add(vecs)
         return cls(ids=list(ids), vectors=vecs, faiss_index=index, kind=kind)
@@ -92,6 +126,9 @@ class VectorIndex:
         index = faiss.deserialize_index(np.frombuffer(data, dtype=np.uint8))
         if kind == "hnsw":
             index.hnsw.efSearch = HNSW_EF_SEARCH
+        elif kind == "ivf":
+            index.nprobe = min(IVF_NPROBE, index.nlist)
+            index.make_direct_map()  # reconstruct_n needs the row -> list map
         vecs = _reconstruct_all(index)
         if index.ntotal != len(ids):
             raise KBError(
@@ -127,6 +164,7 @@ def expected_manifest(
         "embedding": embedding_version,
         "kb_content_hash": content_hash,
         "ids": ids,
+        "index": settings(len(ids)),
     }
 
 

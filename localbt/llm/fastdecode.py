@@ -161,7 +161,7 @@ def greedy_decode(
     "length"). ``grammar`` is GBNF text with a ``root`` rule, or None for free text.
     ``stats``, when given, receives counts: ``prompt_evaluated`` (prompt tokens actually
     evaluated; fewer than the prompt when a cached prefix was reused), ``sampled`` and
-    ``rejected`` (steps where the grammar refused the argmax and the full vocabulary was masked)
+    ``rejected`` (steps where the grammar refused the argmax and the next-best tokens were tried)
     and ``refused`` (lines the ``guard`` sent back).
 
     ``guard`` (optional) checks the answer line by line: at each point where

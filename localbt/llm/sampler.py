@@ -4,8 +4,9 @@ Why: ``create_completion(grammar=...)`` runs the penalties and then the grammar 
 vocabulary at every step (262k tokens for Gemma 3), and at temperature 0 only the argmax of the
 result matters. ``GreedySampler`` gets the same argmax cheaply: llama.cpp's own penalties sampler
 adjusts only the tokens in its window (it changes no other logit), the grammar is asked about the
-argmax alone, and the whole vocabulary is masked only when the grammar rejects it (what
-llama.cpp's common sampler does). The chosen token is the one the full chain would choose.
+argmax alone, and when it rejects it, about the next-best tokens one at a time; the whole
+vocabulary is masked only when none of those is allowed. The chosen token is the one the full
+chain would choose.
 
 ``SamplerState`` copies everything ``accept`` changes (the grammar's parse position, the
 penalties' window), so that ``localbt.llm.rollback`` can decode a line again from its start.
@@ -30,6 +31,10 @@ __all__ = ["GreedySampler", "SamplerState", "grammar_sampler", "parse_grammar"]
 
 # llama-cpp-python's structured layout of ``llama_token_data`` (id int32, logit f32, p f32).
 _TOKEN_DATA_FIELDS = [("id", "<i4"), ("logit", "<f4"), ("p", "<f4")]
+
+#: After the grammar rejects the argmax, how many next-best tokens are asked about one at a time
+#: before the whole vocabulary is masked.
+NEXT_TRIES = 32
 
 # Parsed grammars of one ``Llama``: a pristine sampler per grammar text, cloned for every call,
 # so a batch of calls with the same grammar parses the GBNF once. Kept on the Llama object itself
@@ -152,7 +157,7 @@ class GreedySampler:
 
     def choose(self, logits: np.ndarray, banned: Sequence[int] = ()) -> tuple[int, bool]:
         """The token greedy decoding takes after ``logits``, and whether the grammar rejected the
-        plain argmax (then the whole vocabulary was masked).
+        plain argmax (then the next-best tokens were asked about, or the whole vocabulary masked).
 
         ``banned`` tokens are out of the running unless the grammar allows nothing else. The
         token is -1 when the grammar allows no token at all.
@@ -167,7 +172,9 @@ class GreedySampler:
         token = int(np.argmax(candidates))
         if self._grammar is None or self._grammar_allows(token, candidates[token]):
             return token, False
-        token = self._masked_argmax(candidates)
+        token = self._next_allowed(candidates, token)
+        if token < 0:
+            token = self._masked_argmax(candidates)
         if token < 0 and candidates is not scores:
             token = self._masked_argmax(scores)  # only banned starts are allowed: keep one
         return token, True
@@ -242,6 +249,29 @@ class GreedySampler:
         self._one_arr.selected = -1
         llama_cpp.llama_sampler_apply(self._grammar, ctypes.byref(self._one_arr))
         return bool(self._one["logit"][0] != -np.inf)
+
+    def _next_allowed(self, scores: np.ndarray, rejected: int) -> int:
+        """The best token the grammar allows under ``scores``, asked one token at a time among
+        the ``NEXT_TRIES`` next-best tokens after ``rejected``; -1 when none of them is allowed.
+
+        Why: a full-vocabulary grammar pass costs more than a forward pass on Gemma 3's 262k
+        tokens (``scripts/bench_refusal.py``), and after a rejection the grammar usually allows
+        one of the next few tokens. Tokens are visited in the order of ``np.argmax`` over the
+        masked vocabulary (higher score first, lower id first among equal scores), so the token
+        is the one ``_masked_argmax`` would return.
+        """
+        import numpy as np
+
+        work = scores.copy()
+        work[rejected] = -np.inf
+        for _ in range(NEXT_TRIES):
+            token = int(np.argmax(work))
+            if work[token] == -np.inf:
+                return -1
+            if self._grammar_allows(token, work[token]):
+                return token
+            work[token] = -np.inf
+        return -1
 
     def _masked_argmax(self, scores: np.ndarray) -> int:
         """The best token the grammar allows under ``scores``, or -1 when it allows none."""
