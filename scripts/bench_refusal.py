@@ -79,8 +79,9 @@ def decode(llama: Any, tokens: list[int], grammar: str, guard: Any) -> tuple[str
     llama.reset()
     stats: dict[str, int] = {}
     c0 = time.process_time()
-    out, text, _ = fastdecode.greedy_decode(llama, tokens, grammar, 96, [], stats=stats,
-                                          guard=guard, **PENALTIES)
+    out, text, _ = fastdecode.greedy_decode(
+        llama, tokens, grammar, 96, [], stats=stats, guard=guard, **PENALTIES
+    )
     total = time.process_time() - c0
     cost = {k: (len(v), sum(v)) for k, v in COST.items()}
     cost["total"] = (1, total)
@@ -115,29 +116,45 @@ def main() -> int:
     plain, s1, c1 = decode(llama, tokens, grammar, OneRefusal(set()))
     first = read_answer(plain)[0][0][0]
     refused, s2, c2 = decode(llama, tokens, grammar, OneRefusal({first}))
-    print(f"model {args.model}, {args.threads} thread(s), prompt {len(tokens)} tokens; "
-          f"refused step: {first!r}")
+    print(
+        f"model {args.model}, {args.threads} thread(s), prompt {len(tokens)} tokens; "
+        f"refused step: {first!r}"
+    )
     print(f"{'':38s} {'no refusal':>16s} {'one refusal':>16s}")
     print(f"{'':38s} {'calls':>6s} {'cpu ms':>9s} {'calls':>6s} {'cpu ms':>9s}")
-    for key in ("total", "eval", "eval tokens", "choose", "one-token grammar check",
-                "full-vocabulary grammar pass", "next-best tokens asked one at a time", "rewind (KV drop, sampler restore)"):
+    for key in (
+        "total",
+        "eval",
+        "eval tokens",
+        "choose",
+        "one-token grammar check",
+        "full-vocabulary grammar pass",
+        "next-best tokens asked one at a time",
+        "rewind (KV drop, sampler restore)",
+    ):
         a, b = c1.get(key, (0, 0.0)), c2.get(key, (0, 0.0))
         print(f"{key:38s} {a[0]:6d} {a[1] * 1000:9.1f} {b[0]:6d} {b[1] * 1000:9.1f}")
-    print(f"sampled tokens {s1['sampled']} -> {s2['sampled']}, prompt evaluated "
-          f"{s1['prompt_evaluated']} -> {s2['prompt_evaluated']}, refused {s2['refused']}")
+    print(
+        f"sampled tokens {s1['sampled']} -> {s2['sampled']}, prompt evaluated "
+        f"{s1['prompt_evaluated']} -> {s2['prompt_evaluated']}, refused {s2['refused']}"
+    )
 
     decoded = c1["eval tokens"][0] - s1["prompt_evaluated"]
     per_token = (c1["total"][1] - c1["prompt eval"][1]) / max(1, s1["sampled"])
     line = (s2["sampled"] - s2["kept"]) - (s1["sampled"] - s1["kept"])  # tokens thrown away
     # every sampled token but the last is evaluated once; anything beyond is a re-evaluation
     extra_evals = c2["eval tokens"][0] - s2["prompt_evaluated"] - (s2["sampled"] - 1)
-    print(f"one decoded token (no refusal): {per_token * 1000:.1f} ms CPU "
-          f"({decoded} forward-pass tokens after the prompt for {s1['sampled']} sampled)")
-    print(f"one refusal: {extra_evals} token(s) evaluated again besides the new line, "
-          f"{c2.get('full-vocabulary grammar pass', (0, 0))[0] - c1.get('full-vocabulary grammar pass', (0, 0))[0]:+d}"
-          f" full-vocabulary grammar pass(es), rewind "
-          f"{c2.get('rewind (KV drop, sampler restore)', (0, 0.0))[1] * 1000:.2f} ms; "
-          f"the refused line was ~{line} tokens = ~{line * per_token * 1000:.0f} ms to decode again")
+    print(
+        f"one decoded token (no refusal): {per_token * 1000:.1f} ms CPU "
+        f"({decoded} forward-pass tokens after the prompt for {s1['sampled']} sampled)"
+    )
+    print(
+        f"one refusal: {extra_evals} token(s) evaluated again besides the new line, "
+        f"{c2.get('full-vocabulary grammar pass', (0, 0))[0] - c1.get('full-vocabulary grammar pass', (0, 0))[0]:+d}"
+        f" full-vocabulary grammar pass(es), rewind "
+        f"{c2.get('rewind (KV drop, sampler restore)', (0, 0.0))[1] * 1000:.2f} ms; "
+        f"the refused line was ~{line} tokens = ~{line * per_token * 1000:.0f} ms to decode again"
+    )
     if c1.get("full-vocabulary grammar pass", (0, 0))[0]:
         n, t = c1["full-vocabulary grammar pass"]
         print(f"one grammar rejection (full-vocabulary pass): {t / n * 1000:.2f} ms CPU")
@@ -158,16 +175,20 @@ def main() -> int:
 
     enc.encode = counting  # type: ignore[method-assign]
     judge = affinity_judge("Desktop assembly", source.task, lambda: enc)
-    for label, step in (("first judgement (anchors encoded)", "Place the monitor on the desk"),
-                        ("a new step", "Connect the keyboard cable"),
-                        ("another new step", "Plug the mouse into the tower"),
-                        ("a third new step", "Screw the legs onto the desk top"),
-                        ("the same step again", "Connect the keyboard cable")):
+    for label, step in (
+        ("first judgement (anchors encoded)", "Place the monitor on the desk"),
+        ("a new step", "Connect the keyboard cable"),
+        ("another new step", "Plug the mouse into the tower"),
+        ("a third new step", "Screw the legs onto the desk top"),
+        ("the same step again", "Connect the keyboard cable"),
+    ):
         calls[0] = 0
         c0 = time.process_time()
         judge(step)
-        print(f"encoder judgement, {label}: {(time.process_time() - c0) * 1000:.1f} ms CPU, "
-              f"{calls[0]} encode call(s)")
+        print(
+            f"encoder judgement, {label}: {(time.process_time() - c0) * 1000:.1f} ms CPU, "
+            f"{calls[0]} encode call(s)"
+        )
     return 0
 
 

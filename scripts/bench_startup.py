@@ -19,10 +19,21 @@ import time
 
 from localbt.config import REPO_DIR
 
-HEAVY = ("torch", "numpy", "faiss", "llama_cpp", "sentence_transformers", "matplotlib",
-         "behaviortreepy", "localbt.pipeline", "localbt.evaluation.runner")
-PROBE = ("import sys, json\nfrom localbt.cli import main\nrc = main(%r)\n"
-         "print(json.dumps(sorted(sys.modules)), file=sys.stderr)\nsys.exit(rc)")
+HEAVY = (
+    "torch",
+    "numpy",
+    "faiss",
+    "llama_cpp",
+    "sentence_transformers",
+    "matplotlib",
+    "behaviortreepy",
+    "localbt.pipeline",
+    "localbt.evaluation.runner",
+)
+PROBE = (
+    "import sys, json\nfrom localbt.cli import main\nrc = main(%r)\n"
+    "print(json.dumps(sorted(sys.modules)), file=sys.stderr)\nsys.exit(rc)"
+)
 
 
 def _child_cpu() -> float:
@@ -35,12 +46,21 @@ def measure(argv: list[str], repeat: int) -> tuple[float, float, list[str]]:
     walls, cpus = [], []
     for _ in range(repeat):
         c0, t0 = _child_cpu(), time.perf_counter()
-        subprocess.run([sys.executable, "-m", "localbt", *argv], check=True,
-                       stdout=subprocess.DEVNULL, cwd=REPO_DIR)
+        subprocess.run(
+            [sys.executable, "-m", "localbt", *argv],
+            check=True,
+            stdout=subprocess.DEVNULL,
+            cwd=REPO_DIR,
+        )
         walls.append(time.perf_counter() - t0)
         cpus.append(_child_cpu() - c0)
-    done = subprocess.run([sys.executable, "-c", PROBE % (argv,)], capture_output=True,
-                          text=True, check=True, cwd=REPO_DIR)
+    done = subprocess.run(
+        [sys.executable, "-c", PROBE % (argv,)],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=REPO_DIR,
+    )
     modules = set(json.loads(done.stderr.strip().splitlines()[-1]))
     return statistics.median(walls), statistics.median(cpus), [m for m in HEAVY if m in modules]
 
@@ -48,14 +68,21 @@ def measure(argv: list[str], repeat: int) -> tuple[float, float, list[str]]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=10)
-    ap.add_argument("--file", default=str(REPO_DIR / "kb" / "wheel-assembly.json"),
-                    help="the FILE of `localbt validate FILE`")
+    ap.add_argument(
+        "--file",
+        default=str(REPO_DIR / "kb" / "wheel-assembly.json"),
+        help="the FILE of `localbt validate FILE`",
+    )
     args = ap.parse_args()
-    print(f"{'command':40s} {'wall s':>7s} {'cpu s':>6s}  heavy modules imported"
-          f"  (median of {args.repeat})")
-    rows = [(["--help"], "localbt --help"),
-            (["validate", args.file], "localbt validate kb/wheel-assembly.json"),
-            ([], "python -c pass (the interpreter alone)")]
+    print(
+        f"{'command':40s} {'wall s':>7s} {'cpu s':>6s}  heavy modules imported"
+        f"  (median of {args.repeat})"
+    )
+    rows = [
+        (["--help"], "localbt --help"),
+        (["validate", args.file], "localbt validate kb/wheel-assembly.json"),
+        ([], "python -c pass (the interpreter alone)"),
+    ]
     for argv, label in rows:
         if argv:
             wall, cpu, heavy = measure(argv, args.repeat)

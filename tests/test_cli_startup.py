@@ -13,8 +13,17 @@ from localbt.cli import cli
 from localbt.commands import COMMANDS, summary_command
 from localbt.config import REPO_DIR
 
-HEAVY = ("torch", "numpy", "faiss", "llama_cpp", "sentence_transformers", "matplotlib",
-         "localbt.pipeline", "localbt.evaluation.runner", "localbt.construction.construct")
+HEAVY = (
+    "torch",
+    "numpy",
+    "faiss",
+    "llama_cpp",
+    "sentence_transformers",
+    "matplotlib",
+    "localbt.pipeline",
+    "localbt.evaluation.runner",
+    "localbt.construction.construct",
+)
 
 
 @pytest.mark.parametrize("name", sorted(COMMANDS))
@@ -25,10 +34,13 @@ def test_listed_summary_is_the_commands_own(name: str) -> None:
 
 
 def _modules_after(*argv: str) -> tuple[int, str, set[str]]:
-    code = ("import sys, json\nfrom localbt.cli import main\nrc = main(%r)\n"
-            "print(json.dumps(sorted(sys.modules)), file=sys.stderr)\nsys.exit(rc)" % (list(argv),))
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          cwd=REPO_DIR, check=False)
+    code = (
+        "import sys, json\nfrom localbt.cli import main\nrc = main(%r)\n"
+        "print(json.dumps(sorted(sys.modules)), file=sys.stderr)\nsys.exit(rc)" % (list(argv),)
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO_DIR, check=False
+    )
     return done.returncode, done.stdout, set(json.loads(done.stderr.strip().splitlines()[-1]))
 
 

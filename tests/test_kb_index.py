@@ -64,8 +64,11 @@ def test_ivf_is_close_and_persists() -> None:
 def test_index_settings_are_part_of_the_manifest(monkeypatch: pytest.MonkeyPatch) -> None:
     rows = [str(i) for i in range(kbindex.FLAT_LIMIT + 1)]
     built = kbindex.expected_manifest("h", "enc", "v", rows)
-    assert built["index"] == {"kind": "ivf", "nlist": kbindex.ivf_cells(len(rows)),
-                              "nprobe": kbindex.IVF_NPROBE}
+    assert built["index"] == {
+        "kind": "ivf",
+        "nlist": kbindex.ivf_cells(len(rows)),
+        "nprobe": kbindex.IVF_NPROBE,
+    }
     monkeypatch.setattr(kbindex, "IVF_NPROBE", kbindex.IVF_NPROBE + 1)
     assert not kbindex.is_fresh(built, kbindex.expected_manifest("h", "enc", "v", rows))
     assert kbindex.expected_manifest("h", "enc", "v", rows[:10])["index"] == {"kind": "flat"}

@@ -15,25 +15,46 @@ import click
 #: name -> (module, attribute, summary shown by ``localbt --help``; the command's own first
 #: help sentence, kept equal to it by tests/test_cli_startup.py).
 COMMANDS: dict[str, tuple[str, str, str]] = {
-    "generate": ("localbt.commands.generate", "generate",
-                 "Generate the behavior tree of TASK, e.g."),
-    "run": ("localbt.commands.run", "run",
-            "Generate a tree for every job of JOBS (.txt, .jsonl or .yaml) into DIR."),
-    "kb": ("localbt.commands.kb", "kb",
-           "Knowledge base: build the index, list, show, search, add and import source trees."),
-    "models": ("localbt.commands.models", "models",
-               "The packaged models (presets) and your own GGUF files in models/."),
-    "export": ("localbt.commands.formats", "export",
-               "Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg "
-               "or png."),
-    "tick": ("localbt.commands.formats", "tick",
-             "Tick TREE with stub leaves (Actions succeed) and print every leaf's status in "
-             "order."),
-    "validate": ("localbt.commands.formats", "validate",
-                 "Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one "
-                 "line."),
-    "eval": ("localbt.commands.evaluate", "eval_cmd",
-             "Reproduce the paper's ablation (Tables 4 and 5) and measure quality beyond it."),
+    "generate": (
+        "localbt.commands.generate",
+        "generate",
+        "Generate the behavior tree of TASK, e.g.",
+    ),
+    "run": (
+        "localbt.commands.run",
+        "run",
+        "Generate a tree for every job of JOBS (.txt, .jsonl or .yaml) into DIR.",
+    ),
+    "kb": (
+        "localbt.commands.kb",
+        "kb",
+        "Knowledge base: build the index, list, show, search, add and import source trees.",
+    ),
+    "models": (
+        "localbt.commands.models",
+        "models",
+        "The packaged models (presets) and your own GGUF files in models/.",
+    ),
+    "export": (
+        "localbt.commands.formats",
+        "export",
+        "Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg or png.",
+    ),
+    "tick": (
+        "localbt.commands.formats",
+        "tick",
+        "Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order.",
+    ),
+    "validate": (
+        "localbt.commands.formats",
+        "validate",
+        "Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line.",
+    ),
+    "eval": (
+        "localbt.commands.evaluate",
+        "eval_cmd",
+        "Reproduce the paper's ablation (Tables 4 and 5) and measure quality beyond it.",
+    ),
 }
 
 
