@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pytest
 
+from localbt.batch import outdir
+
 pytestmark = pytest.mark.model
 
 GOOD = [
@@ -140,7 +142,8 @@ def test_sigkill_then_resume_matches_uninterrupted_run(reference: Path, workdir:
     resumed = localbt("run", str(mixed_jobs), "--out", str(out), "--resume", cwd=workdir)
     assert resumed.returncode == 1, resumed.stderr
     assert tree_bytes(out) == tree_bytes(reference)
-    leftovers = [p.name for p in out.rglob("*") if p.name.startswith(".")]
+    own = {outdir.LOCK_FILE, outdir.MARKER_FILE}  # the lock and the job markers are meant to stay
+    leftovers = [p.name for p in out.rglob("*") if p.name.startswith(".") and p.name not in own]
     assert leftovers == []
     summary = json.loads((out / "summary.json").read_text())
     assert [r["status"] for r in summary["results"] if r["id"] == "desk"] == ["skipped"]

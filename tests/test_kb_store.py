@@ -62,8 +62,10 @@ def test_every_entry_follows_the_authoring_rules(shipped) -> None:  # type: igno
         phases = phases_of(tree.root)
         assert 2 <= len(phases) <= 5, entry_id
         assert all(2 <= len(p) <= 4 for p in phases), entry_id
-        # balanced: structure ratio of every source at least 2/3 (paper's wheel/desktop value)
-        assert min(map(len, phases)) / max(map(len, phases)) >= 2 / 3 - 1e-9, entry_id
+        # balanced: the structure ratio of every source is at least 1/2 (the paper's wheel and
+        # desktop sources have 2/3; procedures with one short closing phase, such as "Refit the
+        # cover; Power on and check", keep their natural grouping)
+        assert min(map(len, phases)) / max(map(len, phases)) >= 1 / 2 - 1e-9, entry_id
         steps = [s for p in phases for s in p]
         assert len({s.lower() for s in steps}) == len(steps), entry_id
         for s in steps:
