@@ -16,7 +16,7 @@ def load_in_btcpp(
 
     ``tick=False`` only creates the tree ("LOADED"): trees with unbounded loops would never
     return from one tick (``localbt.formats.ticking.tick`` bounds them). ``subtrees``: the
-    file may hold more than the main tree (``to_xml(subtrees=True)``).
+    file may hold more than the main tree (``to_xml(subtrees="keep")``).
     """
     import behaviortreepy as bt
 

@@ -450,7 +450,7 @@ def test_subtrees_kept_on_export_load_in_btcpp() -> None:
     grasp = tree.root.children[1]
     assert grasp.extra == {"subtree": "Grasp"}  # the boundary is remembered, also in JSON
     assert treejson.loads(treejson.dumps(tree)) == tree
-    kept = to_xml(tree, subtrees=True)
+    kept = to_xml(tree, subtrees="keep")
     doc = ET.fromstring(kept)
     assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Grasp"]
     (call,) = doc.iter("SubTree")
@@ -458,9 +458,9 @@ def test_subtrees_kept_on_export_load_in_btcpp() -> None:
     # The inlined ports already name the parent's keys: the block reads the same blackboard.
     assert [c.attrib for c in doc.findall("BehaviorTree")[1][0]] == [
         {"width": "{goal}"}, {"force": "5", "keep": "{private}"}]
-    assert from_xml(kept) == tree and to_xml(from_xml(kept), subtrees=True) == kept
+    assert from_xml(kept) == tree and to_xml(from_xml(kept), subtrees="keep") == kept
     assert to_xml(tree) == to_xml(from_xml(kept))  # inlining is still the default
-    portable = to_xml(tree, portable=True, subtrees=True)
+    portable = to_xml(tree, portable=True, subtrees="keep")
     for status in ("FAILURE", "SUCCESS"):
         assert load_in_btcpp(portable, condition=status, subtrees=True) == status
 
@@ -472,7 +472,7 @@ def test_subtree_calls_share_a_block_unless_their_ports_differ() -> None:
       </Sequence></BehaviorTree>
       <BehaviorTree ID="Go"><Sequence><Walk to="{target}"/><Stop/></Sequence></BehaviorTree>
     </root>"""
-    kept = to_xml(from_xml(xml), subtrees=True, portable=True)
+    kept = to_xml(from_xml(xml), subtrees="keep", portable=True)
     doc = ET.fromstring(kept)
     assert [t.get("ID") for t in doc.findall("BehaviorTree")] == ["Main", "Go", "Go_2"]
     assert [c.get("ID") for c in doc.iter("SubTree")] == ["Go", "Go", "Go_2"]

@@ -255,3 +255,22 @@ def test_pipe_between_real_processes(files) -> None:  # type: ignore[no-untyped-
                             check=False)
     assert second.returncode == 0, second.stderr
     assert b"<PipelineSequence" in second.stdout and b"ComputePathToPose" in second.stdout
+
+
+def test_export_writes_each_phase_as_a_subtree(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    desktop = Path(__file__).parent / "data" / "golden" / "002-desktop-assembly" / "tree.json"
+    tree = loads(desktop.read_text(encoding="utf-8"))
+    assert main(["export", str(desktop), "--to", "xml", "--subtrees", "phases", "--portable"]) == 0
+    phased = capsys.readouterr().out
+    phases = range(1, len(tree.root.children) + 1)
+    calls = [f'<SubTree ID="Phase{i}" _autoremap="true"/>' for i in phases]
+    assert all(call in phased for call in calls)
+    assert phased.count("<BehaviorTree ID=") == 1 + len(tree.root.children)
+    assert load_in_btcpp(phased, subtrees=True) == "SUCCESS"
+    # Read back, the phases are inlined again: the same tree as the file it came from.
+    out = tmp_path / "phased.xml"
+    out.write_text(phased, encoding="utf-8")
+    assert main(["export", str(out), "--to", "txt"]) == 0
+    again = capsys.readouterr().out
+    assert main(["export", str(desktop), "--to", "txt"]) == 0
+    assert again == capsys.readouterr().out

@@ -146,8 +146,61 @@ def test_decomposition_works_over_the_steps_own_object_and_target() -> None:
     ]
     assert kids[0].name == "Pick up the CPU fan"
     # No target: the skills that need one are left out, never filled with another part.
-    wipe = decompose(ground_step("Wipe the floor in the kitchen"), default_palette())
-    assert wipe is not None and {k.port("object") for k in wipe} == {"floor"}
+    secure = decompose(ground_step("Secure the CPU"), default_palette())
+    assert secure is not None and [(k.id, dict(k.ports)) for k in secure] == [
+        ("Push", {"object": "CPU"})
+    ]
+
+
+def _parts(step: str) -> list[tuple[str, dict[str, str]]]:
+    kids = decompose(ground_step(step), default_palette())
+    assert kids is not None, step
+    return [(k.id or "", dict(k.ports)) for k in kids]
+
+
+def test_the_tool_of_a_step_is_what_its_parts_handle() -> None:
+    # The surface is never picked up, pushed or pulled: the cloth is ("Pick up the floor" was
+    # what the LLM expansion wrote).
+    assert _parts("Wipe the floor in the kitchen") == [
+        ("Pick", {"object": "cloth"}),
+        ("Move", {"object": "cloth", "target": "floor"}),
+        ("Push", {"object": "cloth"}),
+        ("Pull", {"object": "cloth"}),
+        ("Drop", {"object": "cloth"}),
+    ]
+    assert _parts("Scrub the pan with a steel sponge")[0] == ("Pick", {"object": "steel sponge"})
+    assert _parts("Secure the RAM with screws") == [
+        ("Push", {"object": "RAM"}),
+        ("Pick", {"object": "screws"}),
+        ("Move", {"object": "screws", "target": "RAM"}),
+        ("Rotate", {"object": "screws"}),
+    ]
+    assert _parts("Tighten the bolts using a wrench")[-1] == ("Rotate", {"object": "wrench"})
+    assert _parts("Tighten the bolts") == [("Rotate", {"object": "bolts"})]
+    assert _parts("Stir the soup until smooth")[:2] == [
+        ("Pick", {"object": "spoon"}),
+        ("Move", {"object": "spoon", "target": "soup"}),
+    ]
+
+
+@pytest.mark.parametrize(
+    ("part", "message"),
+    [
+        ("Move(object=tool", "is not 'Skill' or 'Skill(port=role, ...)'"),
+        ("Move(speed=tool)", "'speed' is not a port of Move"),
+        ("Move(object=hammer)", "'hammer' is not a role (object, target, tool)"),
+        ("Grab(object=tool)", "names 'Grab', which is not a skill"),
+    ],
+)
+def test_bad_decomposition_parts_name_the_field(tmp_path: Path, part: str, message: str) -> None:
+    f = tmp_path / "arm.yaml"
+    f.write_text(
+        "skills: [{id: Move, ports: [{name: object}, {name: target}]}]\n"
+        f'decompositions: {{wipe: ["{part}"]}}\n'
+    )
+    with pytest.raises(FormatError) as err:
+        load_palette(f)
+    assert f"{f}: field 'decompositions.wipe'" in str(err.value) and message in str(err.value)
 
 
 def test_conditions_bind_to_palette_conditions() -> None:

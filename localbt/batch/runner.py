@@ -91,9 +91,10 @@ def _dumps(obj: object) -> str:
 def render_job_files(result: GenerationResultLike) -> dict[str, str]:
     """The text of every tree file of a job; the same result always gives the same bytes."""
     fragment = getattr(result, "fragment", None) or result.tree
+    palette = getattr(getattr(result, "construction", None), "palette", None)
     files = {
         "tree.json": render_text(result.tree, "json"),
-        "tree.xml": render_text(result.tree, "xml"),
+        "tree.xml": render_text(result.tree, "xml", palette=palette),
         "tree.txt": render_text(fragment, "txt"),
         "calls.jsonl": "".join(
             json.dumps(call.to_json(), ensure_ascii=False, sort_keys=True) + "\n" for call in result.calls

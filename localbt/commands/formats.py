@@ -17,6 +17,7 @@ from localbt.construction.palette import load_palette
 from localbt.construction.skills import unbound_steps
 from localbt.errors import UsageError
 from localbt.files import atomic_write_bytes, atomic_write_text, read_text_file
+from localbt.formats.btcpp_write import SUBTREE_MODES
 from localbt.formats.dispatch import render
 from localbt.formats.ticking import ENGINES
 from localbt.formats.ticking import tick as run_tick
@@ -68,12 +69,17 @@ def _read(path: Path, tree_id: str | None) -> tuple[TaskTree, str, str]:
               help="Write here (atomically) instead of standard output ('-': standard output).")
 @click.option("--portable", is_flag=True,
               help="xml: map custom nodes to built-ins so a stock BehaviorTree.CPP loads the file.")
-@click.option("--subtrees", type=click.Choice(["inline", "keep"]), default="inline",
+@click.option("--subtrees", type=click.Choice(SUBTREE_MODES), default="inline",
               show_default=True,
-              help="xml: write the SubTrees an imported tree had as their own <BehaviorTree>s.")
+              help="xml: keep = the SubTrees an imported tree had, phases = every phase, each as "
+                   "its own <BehaviorTree> called by <SubTree>.")
+@click.option("--profile", "palette_path", default=None, metavar="PALETTE",
+              type=click.Path(path_type=Path, dir_okay=False),
+              help="xml: declare the skills with this palette's ports and descriptions (the "
+                   "palette the tree was generated with; default: the default palette).")
 @_tree_option
 def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool,
-           subtrees: str, tree_id: str | None) -> None:
+           subtrees: str, palette_path: Path | None, tree_id: str | None) -> None:
     """Write TREE as json, xml (BehaviorTree.CPP v4), txt (Phase-Step), ascii, dot, svg or png."""
     if output is not None and str(output) == STDIO:
         output = None
@@ -83,10 +89,13 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
             raise UsageError("say which format with --to (json, xml, txt, ascii, dot, svg, png)")
     if portable and fmt != "xml":
         raise UsageError("--portable only applies to --to xml")
-    if subtrees == "keep" and fmt != "xml":
-        raise UsageError("--subtrees keep only applies to --to xml")
+    if subtrees != "inline" and fmt != "xml":
+        raise UsageError(f"--subtrees {subtrees} only applies to --to xml")
+    if palette_path is not None and fmt != "xml":
+        raise UsageError("--profile only applies to --to xml")
+    palette = load_palette(palette_path) if palette_path is not None else None
     tree = _read(tree_path, tree_id)[0]
-    result = render(tree, fmt, portable=portable, subtrees=subtrees == "keep")
+    result = render(tree, fmt, portable=portable, subtrees=subtrees, palette=palette)
     if output is not None:
         if isinstance(result, bytes):
             atomic_write_bytes(output, result)

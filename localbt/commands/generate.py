@@ -84,4 +84,5 @@ def generate(
         write_job_files(out_dir, result)
     # Phase-Step text is the 3-layer fragment the model wrote, before construction grew it.
     shown = result.fragment if fmt == "txt" else tree
-    click.echo(render_text(shown, _DISPATCH_NAME.get(fmt, fmt)), nl=False)
+    palette = result.construction.palette if result.construction is not None else None
+    click.echo(render_text(shown, _DISPATCH_NAME.get(fmt, fmt), palette=palette), nl=False)

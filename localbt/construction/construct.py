@@ -28,6 +28,8 @@ class ConstructionResult:
 
     tree: TaskTree
     steps: list[StepReport] = field(default_factory=list)
+    #: The skills the leaves are bound to: the XML writer declares them with their ports.
+    palette: Palette | None = None
 
     @property
     def final_leaves(self) -> list[StepReport]:
@@ -117,4 +119,8 @@ def construct(
     }
     if palette is not None:
         extra["construction"]["profile"]["palette"] = palette.name
-    return ConstructionResult(tree=replace(fragment, root=root, extra=extra), steps=expander.reports)
+    return ConstructionResult(
+        tree=replace(fragment, root=root, extra=extra),
+        steps=expander.reports,
+        palette=palette or profile.skills,
+    )

@@ -68,6 +68,65 @@ class Skill:
         return tuple(p.name for p in self.ports)
 
 
+#: What a decomposition part can fill a port with: the step's object, its target (where the
+#: object goes) or its tool (the noun of "with ..." / "using ...").
+ROLES: tuple[str, ...] = ("object", "target", "tool")
+_PART = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\((.*)\))?\s*$")
+_LITERAL = re.compile(r"^'([^']+)'$")
+
+
+@dataclass(frozen=True)
+class Part:
+    """One skill of a decomposition and where its ports' values come from.
+
+    ``Move(object=tool, target=object)`` moves the step's tool to its object. A source is a list
+    of roles and quoted literals tried in order (``tool|'cloth'``: the step's tool, else a
+    cloth); a port not named takes the role of its own name. A part whose input port gets no
+    value is left out.
+    """
+
+    skill: Skill
+    sources: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    def args(self, step: dict[str, str]) -> dict[str, str]:
+        """The values this part offers its skill's ports, given the step's roles."""
+        out = dict(step)
+        for port, alternatives in self.sources:
+            value = ""
+            for alt in alternatives:
+                lit = _LITERAL.match(alt)
+                value = lit.group(1) if lit else step.get(alt, "")
+                if value:
+                    break
+            out[port] = value
+        return out
+
+
+def parse_part(text: str, skills: dict[str, Skill]) -> Part:
+    """``"Pick"`` or ``"Move(object=tool, target=object)"`` as a :class:`Part`; the error says
+    what is wrong with ``text`` (the caller names the file and field)."""
+    m = _PART.match(text)
+    if m is None:
+        raise FormatError(f"{text!r} is not 'Skill' or 'Skill(port=role, ...)'")
+    ident, inner = m.group(1), m.group(2)
+    skill = skills.get(ident)
+    if skill is None:
+        raise FormatError(f"names {ident!r}, which is not a skill of the palette")
+    sources: list[tuple[str, tuple[str, ...]]] = []
+    for item in filter(None, (i.strip() for i in (inner or "").split(","))):
+        port, eq, value = (x.strip() for x in item.partition("="))
+        if not eq or port not in skill.port_names:
+            raise FormatError(f"{text!r}: {port!r} is not a port of {ident}")
+        alternatives = tuple(a.strip() for a in value.split("|"))
+        for alt in alternatives:
+            if alt not in ROLES and not _LITERAL.match(alt):
+                raise FormatError(
+                    f"{text!r}: {alt!r} is not a role ({', '.join(ROLES)}) or a 'quoted' value"
+                )
+        sources.append((port, alternatives))
+    return Part(skill, tuple(sources))
+
+
 @dataclass(frozen=True)
 class Palette:
     """A robot's skills and verb decompositions (verb -> skill IDs, in order)."""
@@ -103,13 +162,14 @@ class Palette:
                     return s
         return None
 
-    def decomposition(self, verb: str) -> tuple[Skill, ...] | None:
-        """The skills ``verb`` decomposes into (the phrase, else its head word), or None."""
+    def decomposition(self, verb: str) -> tuple[Part, ...] | None:
+        """The parts ``verb`` decomposes into (the phrase, else its head word), or None."""
         head = verb.split(" ", 1)[0]
-        ids = self.decompositions.get(verb) or self.decompositions.get(head)
-        if not ids:
+        parts = self.decompositions.get(verb) or self.decompositions.get(head)
+        if not parts:
             return None
-        return tuple(s for s in (self.skill(i) for i in ids) if s is not None)
+        by_id = {s.id: s for s in self.skills}
+        return tuple(parse_part(p, by_id) for p in parts)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -241,10 +301,13 @@ def palette_from_data(data: Any, where: str, default_name: str) -> Palette:
         at = f"decompositions.{verb}"
         if not isinstance(seq, list) or not seq or not all(isinstance(i, str) for i in seq):
             raise _fail(where, at, "must be a non-empty list of skill IDs")
-        for ident in seq:
-            if ident not in ids:
-                raise _fail(where, at, f"names {ident!r}, which is not a skill of the palette")
-        decompositions[str(verb).strip().lower()] = tuple(seq)
+        by_id = {s.id: s for s in skills}
+        for part in seq:
+            try:
+                parse_part(part, by_id)
+            except FormatError as exc:
+                raise _fail(where, at, str(exc)) from None
+        decompositions[str(verb).strip().lower()] = tuple(p.strip() for p in seq)
     threshold = data.get("threshold")
     if threshold is not None and (
         isinstance(threshold, bool) or not isinstance(threshold, (int, float))

@@ -75,9 +75,33 @@ def target_of(g: GroundedStep) -> str:
     return ""
 
 
+#: Prepositions whose noun phrase is what the step is done with (the ``tool`` role).
+TOOL_PREPS = frozenset({"with", "using"})
+#: Words that end the tool's noun phrase: "with a cloth until clean" -> "cloth".
+_TOOL_ENDS = TARGET_PREPS | TOOL_PREPS | {"for", "until", "by", "and"}
+
+
+def tool_of(g: GroundedStep) -> str:
+    """What the step is done with: "Secure the RAM with screws" -> "screws"; or ''."""
+    for part in (g.complement, g.extra):
+        words = (part or "").split()
+        for i, w in enumerate(words):
+            if w.lower() not in TOOL_PREPS:
+                continue
+            rest = []
+            for x in words[i + 1 :]:
+                if x.lower() in _TOOL_ENDS:
+                    break
+                rest.append(x)
+            phrase = noun_phrase(" ".join(rest))
+            if phrase:
+                return phrase
+    return ""
+
+
 def step_args(g: GroundedStep) -> dict[str, str]:
-    """The values a step offers to ports: ``object`` and ``target`` (empty when missing)."""
-    return {"object": noun_phrase(g.object), "target": target_of(g)}
+    """The values a step offers: ``object``, ``target`` and ``tool`` (empty when missing)."""
+    return {"object": noun_phrase(g.object), "target": target_of(g), "tool": tool_of(g)}
 
 
 #: Port names that mean the step's object or target in users' palettes (``NavigateTo(goal)``).
@@ -134,15 +158,16 @@ def bind_action(node: Node, g: GroundedStep, palette: Palette, best_verb: str = 
 
 def decompose(g: GroundedStep, palette: Palette) -> list[Node] | None:
     """The sub-steps of a composite verb over the step's own object and target, or None."""
-    skills = palette.decomposition(g.verb)
-    if not skills:
+    parts = palette.decomposition(g.verb)
+    if not parts:
         return None
     args = step_args(g)
     if not args["object"]:
         return None
     kids = []
-    for skill in skills:
-        ports = fill(skill, args)
+    for part in parts:
+        skill = part.skill
+        ports = fill(skill, part.args(args))
         if ports is None:
             continue
         values = dict(ports)

@@ -52,6 +52,11 @@ skills:
       - {name: object, description: "what the state is about"}
       - {name: state, description: "the state to check, in words"}
 decompositions:
+  # A part is a skill ID, or a skill with the roles that fill its ports: the step's object,
+  # target (where the object goes) or tool ("with screws"), or a 'quoted' value. Alternatives
+  # are tried in order ("tool|'cloth'": the step's tool, else a cloth). A part whose ports stay
+  # empty is left out, so "Secure the CPU" is pressed in place and "Secure the CPU with screws"
+  # also drives the screws.
   # assembly
   attach: [Pick, Move, Place, Push]
   connect: [Pick, Move, Place, Push]
@@ -60,13 +65,13 @@ decompositions:
   mount: [Pick, Move, Place, Push]
   plug: [Pick, Move, Push]
   plug in: [Pick, Move, Push]
-  fasten: [Move, Place, Rotate]
-  secure: [Move, Place, Push]
-  fix: [Move, Place, Push]
-  tighten: [Rotate, Push]
-  screw: [Move, Rotate, Push]
-  screw in: [Move, Rotate, Push]
-  loosen: [Rotate, Pull]
+  fasten: &drive [Push, "Pick(object=tool)", "Move(object=tool, target=object)", "Rotate(object=tool)"]
+  secure: *drive
+  fix: *drive
+  tighten: ["Pick(object=tool)", "Move(object=tool, target=object)", "Rotate(object=tool|object)"]
+  screw: [Pick, Move, Rotate]
+  screw in: [Pick, Move, Rotate]
+  loosen: ["Pick(object=tool)", "Move(object=tool, target=object)", "Rotate(object=tool|object)", "Pull(object=object)"]
   unscrew: [Rotate, Pull, Pick]
   remove: [Pick, Pull, Drop]
   detach: [Pick, Pull, Drop]
@@ -83,22 +88,22 @@ decompositions:
   stack: [Pick, Move, Place]
   hang: [Pick, Move, Place]
   store: [Pick, Move, Place]
-  open: [Pick, Pull, Rotate]
-  close: [Push, Rotate]
+  open: [Pull]
+  close: [Push]
   hold: [Pick]
   flip: [Pick, Rotate, Place]
-  # cleaning
-  wipe: [Push, Pull]
-  clean: [Push, Pull]
-  scrub: [Push, Pull]
-  sweep: [Push, Pull]
-  mop: [Push, Pull]
-  dust: [Push, Pull]
+  # cleaning: the tool moves over the surface, the surface itself is never picked up or pushed
+  wipe: &wipe ["Pick(object=tool|'cloth')", "Move(object=tool|'cloth', target=object)", "Push(object=tool|'cloth')", "Pull(object=tool|'cloth')", "Drop(object=tool|'cloth')"]
+  clean: *wipe
+  dust: ["Pick(object=tool|'duster')", "Move(object=tool|'duster', target=object)", "Push(object=tool|'duster')", "Pull(object=tool|'duster')", "Drop(object=tool|'duster')"]
+  scrub: ["Pick(object=tool|'brush')", "Move(object=tool|'brush', target=object)", "Push(object=tool|'brush')", "Pull(object=tool|'brush')", "Drop(object=tool|'brush')"]
+  sweep: ["Pick(object=tool|'broom')", "Move(object=tool|'broom', target=object)", "Push(object=tool|'broom')", "Pull(object=tool|'broom')", "Drop(object=tool|'broom')"]
+  mop: ["Pick(object=tool|'mop')", "Move(object=tool|'mop', target=object)", "Push(object=tool|'mop')", "Pull(object=tool|'mop')", "Drop(object=tool|'mop')"]
   # cooking
-  pour: [Pick, Move, Rotate, Place]
-  stir: [Pick, Rotate, Drop]
-  mix: [Pick, Rotate, Drop]
-  add: [Pick, Move, Rotate, Place]
+  pour: [Pick, Move, Rotate]
+  stir: &stir ["Pick(object=tool|'spoon')", "Move(object=tool|'spoon', target=object)", "Rotate(object=tool|'spoon')", "Drop(object=tool|'spoon')"]
+  mix: *stir
+  add: [Pick, Move, Drop]
   fill: [Pick, Move, Rotate, Place]
   serve: [Pick, Move, Place]
   flip over: [Pick, Rotate, Place]

@@ -36,6 +36,7 @@ from localbt.formats.btcpp_nodes import (
     UNREGISTERED_CONTROLS,
     V3_RENAMES,
     assign_ids,
+    derive_id,
     is_custom,
     main_tree_id,
     portable_control,
@@ -145,15 +146,24 @@ def _declaration(ident: str, model: _Model) -> list[str]:
     return lines
 
 
-def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: bool = False,
+#: How :func:`to_xml` writes subtrees: all inlined; the imported tree's own SubTrees kept; each
+#: phase (a composite child of the root) as its own ``<BehaviorTree>``.
+SUBTREE_MODES: tuple[str, ...] = ("inline", "keep", "phases")
+
+
+def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: str = "inline",
            palette: Palette | None = None) -> str:
     """BehaviorTree.CPP v4 XML of ``tree`` (see the module doc for ``portable`` and ``palette``).
 
-    ``subtrees``: a node imported from a ``<SubTree>`` (``SUBTREE_KEY``) is written as its own
-    ``<BehaviorTree>`` and called with ``<SubTree ID=... _autoremap="true"/>``: its ports hold
+    ``subtrees="keep"``: a node imported from a ``<SubTree>`` (``SUBTREE_KEY``) is written as its
+    own ``<BehaviorTree>`` and called with ``<SubTree ID=... _autoremap="true"/>``: its ports hold
     the parent's keys already, so the shared blackboard reads as the inlined tree does. Calls
     with the same content share one block; a call whose ports differ gets ``ID_2``, ...
+    ``subtrees="phases"``: every phase is such a block, named after the phase ("Phase1"), so a
+    robot programmer can test, reuse or replace one phase on its own.
     """
+    if subtrees not in SUBTREE_MODES:
+        raise ExportError(f"subtrees {subtrees!r} is not one of {', '.join(SUBTREE_MODES)}")
     validate(tree.root)
     skills = palette or default_palette()
     ids = assign_ids(tree.root)
@@ -164,6 +174,9 @@ def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: bool = False,
     used |= {n.type for _, n in walk(tree.root) if not n.is_leaf}
     main = main_tree_id(tree, used)
     used.add(main)
+    phase_calls: dict[int, str] = {}
+    if subtrees == "phases":
+        phase_calls = {id(c): derive_id(c.name) for c in tree.root.children if not c.is_leaf}
 
     def block_for(node: Node, name: str, path: str) -> str:
         """The ``<BehaviorTree>`` ID of a kept subtree, written on first use."""
@@ -187,7 +200,12 @@ def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: bool = False,
 
     def emit(node: Node, path: str, depth: int, out: list[str], block_root: bool = False) -> None:
         pad = "  " * depth
-        called = node.extra.get(SUBTREE_KEY) if subtrees and not block_root else None
+        called: object = None
+        if not block_root:
+            if subtrees == "keep":
+                called = node.extra.get(SUBTREE_KEY)
+            elif subtrees == "phases":
+                called = phase_calls.get(id(node))
         if isinstance(called, str):
             ident = block_for(node, called, path)
             out.append(f'{pad}<SubTree ID="{_attr(ident, path)}" _autoremap="true"/>')

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from localbt.construction.palette import Palette
 from localbt.errors import ExportError
 from localbt.formats.btcpp_write import to_xml
 from localbt.formats.phasestep import render_tree
@@ -30,19 +31,31 @@ FORMATS: tuple[str, ...] = ("json", "xml", "txt", "ascii", "pytrees", "dot", *IM
 
 
 def render(
-    tree: TaskTree, fmt: str, *, portable: bool = False, subtrees: bool = False
+    tree: TaskTree,
+    fmt: str,
+    *,
+    portable: bool = False,
+    subtrees: str = "inline",
+    palette: Palette | None = None,
 ) -> str | bytes:
     """``tree`` in format ``fmt``: bytes for a picture, else text (see :func:`render_text`)."""
     if fmt in IMAGE_FORMATS:
         return render_image(tree, fmt)
-    return render_text(tree, fmt, portable=portable, subtrees=subtrees)
+    return render_text(tree, fmt, portable=portable, subtrees=subtrees, palette=palette)
 
 
-def render_text(tree: TaskTree, fmt: str, *, portable: bool = False, subtrees: bool = False) -> str:
-    """``tree`` in a text format (``portable`` and ``subtrees`` apply to ``xml``: see
-    ``btcpp_write``)."""
+def render_text(
+    tree: TaskTree,
+    fmt: str,
+    *,
+    portable: bool = False,
+    subtrees: str = "inline",
+    palette: Palette | None = None,
+) -> str:
+    """``tree`` in a text format. ``portable``, ``subtrees`` and ``palette`` (whose skills the
+    TreeNodesModel declares) apply to ``xml``: see ``btcpp_write``."""
     if fmt == "xml":
-        return to_xml(tree, portable=portable, subtrees=subtrees)
+        return to_xml(tree, portable=portable, subtrees=subtrees, palette=palette)
     writer = _TEXT.get(fmt)
     if writer is None:
         raise ExportError(f"format {fmt!r} is not one of {', '.join(FORMATS)}")

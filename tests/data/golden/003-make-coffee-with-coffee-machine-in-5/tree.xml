@@ -4,90 +4,81 @@
     <Sequence name="Make coffee with coffee machine in 5 phases">
       <Sequence name="Phase 1">
         <Sequence name="Fill the water tank with water">
-          <PlaceTheFilterInTheBasket name="Place the filter in the basket"/>
-          <PlaceTheCupUnderTheSpout name="Place the cup under the spout"/>
-          <PushTheStartButton name="Push the start button"/>
-          <PullTheCupOutOfTheBasket name="Pull the cup out of the basket"/>
+          <Pick name="Pick up the water tank" object="water tank"/>
+          <Rotate name="Rotate the water tank" object="water tank"/>
         </Sequence>
-        <PlaceAFilterInTheBasket name="Place a filter in the basket"/>
+        <Place name="Place a filter in the basket" object="filter" target="basket"/>
       </Sequence>
       <Sequence name="Phase 2">
         <Sequence name="Add ground coffee to the filter">
-          <PlaceTheFilterInTheBasket name="Place the filter in the basket"/>
-          <PlaceTheCupUnderTheSpout name="Place the cup under the spout"/>
-          <PushTheStartButton name="Push the start button"/>
-          <Fallback name="Pull the cup to the bottom of the filter">
-            <IfReachesBottomOfTheFilter name="if reaches bottom of the filter"/>
-            <PullTheCupToTheBottomOfTheFilter name="Pull the cup to the bottom of the filter"/>
-          </Fallback>
+          <Pick name="Pick up the ground coffee" object="ground coffee"/>
+          <Move name="Move the ground coffee to the filter" object="ground coffee" target="filter"/>
+          <Rotate name="Rotate the ground coffee" object="ground coffee"/>
+          <Place name="Place the ground coffee on the filter" object="ground coffee" target="filter"/>
         </Sequence>
         <Sequence name="Add milk to the filter">
-          <PlaceTheFilterInTheBasket name="Place the filter in the basket"/>
-          <PlaceTheMilkInTheBasket name="Place the milk in the basket"/>
-          <DropTheMilkIntoTheFilter name="Drop the milk into the filter"/>
-          <PullTheFilterOutOfTheBasket name="Pull the filter out of the basket"/>
+          <Pick name="Pick up the milk" object="milk"/>
+          <Move name="Move the milk to the filter" object="milk" target="filter"/>
+          <Rotate name="Rotate the milk" object="milk"/>
+          <Place name="Place the milk on the filter" object="milk" target="filter"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 3">
-        <PickUpTheCup name="Pick up the cup"/>
+        <Pick name="Pick up the cup" object="cup"/>
         <Sequence name="Add milk to the coffee">
-          <PlaceTheCupUnderTheSpout name="Place the cup under the spout"/>
-          <Fallback name="Push the button to start the brewing">
-            <IfBrewingStarted name="if brewing started"/>
-            <PushTheButtonToStartTheBrewing name="Push the button to start the brewing"/>
-          </Fallback>
-          <PlaceTheMilkInTheCup name="Place the milk in the cup"/>
-          <Fallback name="Pull the button to stop the brewing">
-            <IfBrewingStopped name="if brewing stopped"/>
-            <PullTheButtonToStopTheBrewing name="Pull the button to stop the brewing"/>
-          </Fallback>
+          <Pick name="Pick up the milk" object="milk"/>
+          <Move name="Move the milk to the coffee" object="milk" target="coffee"/>
+          <Rotate name="Rotate the milk" object="milk"/>
+          <Place name="Place the milk on the coffee" object="milk" target="coffee"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 4">
-        <PlaceTheCupUnderTheSpout name="Place the cup under the spout"/>
-        <PressTheStartButton name="Press the start button"/>
+        <Place name="Place the cup under the spout" object="cup" target="spout"/>
+        <Push name="Press the start button" object="start button"/>
       </Sequence>
       <Sequence name="Phase 5">
         <Fallback name="Wait until the brewing ends">
-          <IfBrewingEnds name="if brewing ends"/>
+          <Check name="if brewing ends" object="robot" state="brewing ends"/>
           <Sequence name="Wait until the brewing ends">
-            <PlaceTheCupUnderTheSpout name="Place the cup under the spout"/>
-            <PushTheButton name="Push the button"/>
-            <PullTheButton name="Pull the button"/>
-            <PlaceTheCupInTheBasket name="Place the cup in the basket"/>
+            <Place name="Place the cup under the spout" object="cup" target="spout"/>
+            <Push name="Push the button" object="button"/>
+            <Pull name="Pull the button" object="button"/>
+            <Place name="Place the cup in the basket" object="cup" target="basket"/>
           </Sequence>
         </Fallback>
         <Sequence name="Pour the coffee into the cup">
-          <PlaceTheCupInTheBasket name="Place the cup in the basket"/>
-          <PlaceTheFilterInTheBasket name="Place the filter in the basket"/>
-          <DropTheCoffeeIntoTheFilter name="Drop the coffee into the filter"/>
-          <PullTheFilterOutOfTheBasket name="Pull the filter out of the basket"/>
+          <Pick name="Pick up the coffee" object="coffee"/>
+          <Move name="Move the coffee to the cup" object="coffee" target="cup"/>
+          <Rotate name="Rotate the coffee" object="coffee"/>
+          <Place name="Place the coffee on the cup" object="coffee" target="cup"/>
         </Sequence>
       </Sequence>
     </Sequence>
   </BehaviorTree>
   <TreeNodesModel>
-    <Action ID="DropTheCoffeeIntoTheFilter"/>
-    <Action ID="DropTheMilkIntoTheFilter"/>
-    <Action ID="PickUpTheCup"/>
-    <Action ID="PlaceAFilterInTheBasket"/>
-    <Action ID="PlaceTheCupInTheBasket"/>
-    <Action ID="PlaceTheCupUnderTheSpout"/>
-    <Action ID="PlaceTheFilterInTheBasket"/>
-    <Action ID="PlaceTheMilkInTheBasket"/>
-    <Action ID="PlaceTheMilkInTheCup"/>
-    <Action ID="PressTheStartButton"/>
-    <Action ID="PullTheButton"/>
-    <Action ID="PullTheButtonToStopTheBrewing"/>
-    <Action ID="PullTheCupOutOfTheBasket"/>
-    <Action ID="PullTheCupToTheBottomOfTheFilter"/>
-    <Action ID="PullTheFilterOutOfTheBasket"/>
-    <Action ID="PushTheButton"/>
-    <Action ID="PushTheButtonToStartTheBrewing"/>
-    <Action ID="PushTheStartButton"/>
-    <Condition ID="IfBrewingEnds"/>
-    <Condition ID="IfBrewingStarted"/>
-    <Condition ID="IfBrewingStopped"/>
-    <Condition ID="IfReachesBottomOfTheFilter"/>
+    <Action ID="Move">
+      <input_port name="object">what to move</input_port>
+      <input_port name="target">where to move it</input_port>
+    </Action>
+    <Action ID="Pick">
+      <input_port name="object">what to pick up</input_port>
+    </Action>
+    <Action ID="Place">
+      <input_port name="object">what to place</input_port>
+      <input_port name="target">where to place it</input_port>
+    </Action>
+    <Action ID="Pull">
+      <input_port name="object">what to pull</input_port>
+    </Action>
+    <Action ID="Push">
+      <input_port name="object">what to push</input_port>
+    </Action>
+    <Action ID="Rotate">
+      <input_port name="object">what to rotate</input_port>
+    </Action>
+    <Condition ID="Check">
+      <input_port name="object">what the state is about</input_port>
+      <input_port name="state">the state to check, in words</input_port>
+    </Condition>
   </TreeNodesModel>
 </root>
