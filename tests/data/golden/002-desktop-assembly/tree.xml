@@ -17,6 +17,9 @@
         </Sequence>
         <Sequence name="Secure the CPU with screws">
           <Push name="Push the CPU" object="CPU"/>
+          <Pick name="Pick up the screws" object="screws"/>
+          <Move name="Move the screws to the CPU" object="screws" target="CPU"/>
+          <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 2">
@@ -28,6 +31,9 @@
         </Sequence>
         <Sequence name="Secure the RAM with screws">
           <Push name="Push the RAM" object="RAM"/>
+          <Pick name="Pick up the screws" object="screws"/>
+          <Move name="Move the screws to the RAM" object="screws" target="RAM"/>
+          <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
         <Sequence name="Connect the graphics card to the motherboard">
           <Pick name="Pick up the graphics card" object="graphics card"/>
@@ -45,6 +51,9 @@
         </Sequence>
         <Sequence name="Secure the hard drive with screws">
           <Push name="Push the hard drive" object="hard drive"/>
+          <Pick name="Pick up the screws" object="screws"/>
+          <Move name="Move the screws to the hard drive" object="screws" target="hard drive"/>
+          <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
         <Sequence name="Install the hard drive on the motherboard">
           <Pick name="Pick up the hard drive" object="hard drive"/>
@@ -69,6 +78,9 @@
     </Action>
     <Action ID="Push">
       <input_port name="object">what to push</input_port>
+    </Action>
+    <Action ID="Rotate">
+      <input_port name="object">what to rotate</input_port>
     </Action>
   </TreeNodesModel>
 </root>

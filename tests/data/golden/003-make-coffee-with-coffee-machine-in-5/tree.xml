@@ -13,14 +13,12 @@
         <Sequence name="Add ground coffee to the filter">
           <Pick name="Pick up the ground coffee" object="ground coffee"/>
           <Move name="Move the ground coffee to the filter" object="ground coffee" target="filter"/>
-          <Rotate name="Rotate the ground coffee" object="ground coffee"/>
-          <Place name="Place the ground coffee on the filter" object="ground coffee" target="filter"/>
+          <Drop name="Drop the ground coffee" object="ground coffee"/>
         </Sequence>
         <Sequence name="Add milk to the filter">
           <Pick name="Pick up the milk" object="milk"/>
           <Move name="Move the milk to the filter" object="milk" target="filter"/>
-          <Rotate name="Rotate the milk" object="milk"/>
-          <Place name="Place the milk on the filter" object="milk" target="filter"/>
+          <Drop name="Drop the milk" object="milk"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 3">
@@ -28,8 +26,7 @@
         <Sequence name="Add milk to the coffee">
           <Pick name="Pick up the milk" object="milk"/>
           <Move name="Move the milk to the coffee" object="milk" target="coffee"/>
-          <Rotate name="Rotate the milk" object="milk"/>
-          <Place name="Place the milk on the coffee" object="milk" target="coffee"/>
+          <Drop name="Drop the milk" object="milk"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 4">
@@ -50,12 +47,14 @@
           <Pick name="Pick up the coffee" object="coffee"/>
           <Move name="Move the coffee to the cup" object="coffee" target="cup"/>
           <Rotate name="Rotate the coffee" object="coffee"/>
-          <Place name="Place the coffee on the cup" object="coffee" target="cup"/>
         </Sequence>
       </Sequence>
     </Sequence>
   </BehaviorTree>
   <TreeNodesModel>
+    <Action ID="Drop">
+      <input_port name="object">what to let go of</input_port>
+    </Action>
     <Action ID="Move">
       <input_port name="object">what to move</input_port>
       <input_port name="target">where to move it</input_port>
