@@ -104,6 +104,6 @@ decompositions:
   stir: &stir ["Pick(object=tool|'spoon')", "Move(object=tool|'spoon', target=object)", "Rotate(object=tool|'spoon')", "Drop(object=tool|'spoon')"]
   mix: *stir
   add: [Pick, Move, Drop]
-  fill: [Pick, Move, Rotate, Place]
+  fill: ["Pick(object=tool)", "Move(object=tool, target=object)", "Rotate(object=tool)"]
   serve: [Pick, Move, Place]
   flip over: [Pick, Rotate, Place]

@@ -4,8 +4,9 @@
     <Sequence name="Make coffee with coffee machine in 5 phases">
       <Sequence name="Phase 1">
         <Sequence name="Fill the water tank with water">
-          <Pick name="Pick up the water tank" object="water tank"/>
-          <Rotate name="Rotate the water tank" object="water tank"/>
+          <Pick name="Pick up the water" object="water"/>
+          <Move name="Move the water to the water tank" object="water" target="water tank"/>
+          <Rotate name="Rotate the water" object="water"/>
         </Sequence>
         <Place name="Place a filter in the basket" object="filter" target="basket"/>
       </Sequence>
