@@ -1,6 +1,6 @@
 """Generate a tree with the Python API, save it, and run it with stub leaves.
 
-    .venv/bin/python examples/api_example.py "Make a cup of tea" out/
+    .venv/bin/python examples/api_example.py "Make a cup of green tea" out/
 
 Pass ``--fake`` to use a scripted decoder instead of the packaged model (what the test does).
 """
@@ -18,7 +18,7 @@ FAKE_ANSWER = "Phase 1.\nStep 1. Pick the cup;\nStep 2. Place the cup on the tab
 def main(argv: list[str]) -> int:
     fake = "--fake" in argv
     args = [a for a in argv if a != "--fake"]
-    task, out = (args + ["Make a cup of tea", "api-out"])[:2]
+    task, out = (args + ["Make a cup of green tea", "api-out"])[:2]
     pipeline = Pipeline(
         decoder=FakeDecoder(lambda prompt: FAKE_ANSWER) if fake else None, best_of=1, expand="none"
     )

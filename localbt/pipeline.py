@@ -21,7 +21,7 @@ from localbt.construction.capabilities import default_profile, load_profile, par
 from localbt.construction.construct import construct
 from localbt.encoder import ENCODER_ID
 from localbt.errors import KBError, UsageError
-from localbt.generation.fragment import GenerationSettings, generate_fragment
+from localbt.generation.fragment import GenerationSettings, generate_fragment, reused_fragment
 from localbt.generation.grammar import MAX_PHASES
 from localbt.generation.selection import Candidate, best_of, same_task, same_task_first
 from localbt.kb.retrieve import get_retriever
@@ -103,8 +103,10 @@ class Pipeline:
 
     ``holdout`` leaves out of retrieval every KB entry whose task is the target itself, so that
     generation is measured on tasks the KB does not hold (``localbt eval --holdout``); a source
-    named with ``source=`` is used as it is. ``progress`` hears of the model load and of every
-    LLM call (its purpose and seconds) as they happen.
+    named with ``source=`` is used as it is. ``reuse_same_task``: when retrieval finds an entry
+    whose task *is* the target, its phases are the fragment, with no Phase-Step call (a source
+    named with ``source=`` is always adapted by the model). ``progress`` hears of the model load
+    and of every LLM call (its purpose and seconds) as they happen.
     """
 
     def __init__(
@@ -118,6 +120,7 @@ class Pipeline:
         best_of: int = DEFAULT_BEST_OF,
         expand: str = DEFAULT_EXPAND,
         holdout: bool = False,
+        reuse_same_task: bool = True,
         progress: ProgressHook | None = None,
     ) -> None:
         if best_of < 1:
@@ -137,6 +140,7 @@ class Pipeline:
         self.best_of = best_of
         self.expand = expand
         self.holdout = holdout
+        self.reuse_same_task = reuse_same_task
         self._kb_cache: Any = None
 
     # -- parts, loaded on first use -------------------------------------------------------
@@ -179,6 +183,8 @@ class Pipeline:
         }
         if self.holdout:  # only when set, so that the manifests of ordinary runs keep their bytes
             described["holdout"] = True
+        if not self.reuse_same_task:
+            described["reuse_same_task"] = False
         return described
 
     # -- the method ------------------------------------------------------------------------
@@ -277,6 +283,16 @@ class Pipeline:
         ``DecodeError`` and so fails the task: the other candidates are not a silent fallback,
         so what is measured (``localbt eval``) is what a user gets."""
         sources = self._sources(spec, source)
+        if source is None and self.reuse_same_task and same_task(sources[0][0].task, spec.text):
+            # Retrieval found the task's own procedure (never under holdout): it is the answer.
+            reused = reused_fragment(spec, sources[0][0], phases=phases, score=sources[0][1])
+            if reused is not None:
+                if self._progress is not None:
+                    self._progress(
+                        f"the knowledge base holds this task ({sources[0][0].id}): "
+                        "its steps are used as they are"
+                    )
+                return reused, sources[0][0], []
         fragments = [
             generate_fragment(spec, src, self.decoder, phases=phases, settings=self.settings, score=score)
             for src, score in sources

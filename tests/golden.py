@@ -44,7 +44,7 @@ def write_reference(out: Path) -> None:
             record = json.loads(line)
             record.pop("seconds", None)
             lines.append(json.dumps(record, sort_keys=True))
-        (dest / "calls.jsonl").write_text("\n".join(lines) + "\n", "utf-8")
+        (dest / "calls.jsonl").write_text("".join(f"{line}\n" for line in lines), "utf-8")
 
 
 if __name__ == "__main__":

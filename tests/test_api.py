@@ -33,7 +33,7 @@ def test_the_example_script_runs(tmp_path: Path) -> None:
             sys.executable,
             str(REPO / "examples" / "api_example.py"),
             "--fake",
-            "Make a cup of tea",
+            "Make a cup of green tea",
             str(tmp_path),
         ],
         capture_output=True,

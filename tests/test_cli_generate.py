@@ -34,16 +34,17 @@ def fake(monkeypatch: pytest.MonkeyPatch, encoder) -> FakeDecoder:  # type: igno
 
 
 def test_json_is_one_document_with_source(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["generate", "Desktop assembly", "--format", "json", "--best-of", "1", "--expand", "none"]) == 0
+    args = ["generate", "Desktop computer assembly", "--format", "json", "--best-of", "1"]
+    assert main([*args, "--expand", "none"]) == 0
     out = capsys.readouterr().out
     doc = json.loads(out)  # exactly one JSON document, nothing else on stdout
     assert doc["format"] in ("localbt.tree/1", "localbt.tree/2")  # /2 once a leaf is bound
-    assert doc["task"] == "Desktop assembly"
+    assert doc["task"] == "Desktop computer assembly"
     # Retrieval chose the source: the paper's desktop tree is the closest KB entry.
     assert doc["source"]["id"] == "desktop-assembly" and doc["source"]["task"] == "Desktop assembly"
     assert 0.5 < doc["source"]["score"] <= 1.0
     assert [p["name"] for p in doc["root"]["children"]] == ["Phase 1", "Phase 2"]
-    assert "Target Task: Desktop assembly\n" in fake.calls[0].prompt
+    assert "Target Task: Desktop computer assembly\n" in fake.calls[0].prompt
     assert len(fake.calls) == 1
 
 
@@ -61,9 +62,17 @@ def test_best_of_k_tries_k_sources_and_records_them(fake: FakeDecoder, capsys: p
 
 
 def test_best_of_k_takes_the_kb_tree_of_the_very_task(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none"]) == 0
-    doc = json.loads(capsys.readouterr().out)
-    assert len(fake.calls) == 1 and doc["source"]["id"] == "desktop-assembly"
+    args = ["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none"]
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out)
+    # The KB holds this very task: its tree is the fragment, no model call, no other candidate.
+    assert len(fake.calls) == 0 and doc["source"]["id"] == "desktop-assembly"
+    assert doc["generation"] == {"reused": "desktop-assembly"}
+    assert "the knowledge base holds this task (desktop-assembly)" in captured.err
+    phases = [[s["name"] for s in p["children"]] for p in doc["root"]["children"]]
+    assert phases[0] == ["Attach the CPU to the motherboard", "Connect the CPU fan to the motherboard",
+                         "Secure the CPU with screws"]
 
 
 def test_source_model_threads_phases_reach_the_pipeline(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
@@ -78,11 +87,12 @@ def test_source_model_threads_phases_reach_the_pipeline(fake: FakeDecoder, capsy
 
 
 def test_ascii_default_and_verbose_on_stderr(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["generate", "Desktop assembly", "--verbose"]) == 0
+    assert main(["generate", "Desktop computer assembly", "--verbose"]) == 0
     captured = capsys.readouterr()
     assert "Fasten screws" in captured.out and "Phase 2" in captured.out
     assert "LLM call 1: phase-step | fake-model" in captured.err
-    assert "Target Task: Desktop assembly" in captured.err and "Source Task" not in captured.out
+    assert "Target Task: Desktop computer assembly" in captured.err
+    assert "Source Task" not in captured.out
 
 
 def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
@@ -103,7 +113,8 @@ def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureF
 
 def test_out_writes_files(fake: FakeDecoder, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "o"
-    assert main(["generate", "Desktop assembly", "--out", str(out), "--best-of", "1", "--expand", "none"]) == 0
+    args = ["generate", "Desktop computer assembly", "--out", str(out), "--best-of", "1"]
+    assert main([*args, "--expand", "none"]) == 0
     names = sorted(p.name for p in out.iterdir())
     assert set(names) - {"tree.svg"} == {"calls.jsonl", "tree.json", "tree.txt", "tree.xml"}
     (line,) = (out / "calls.jsonl").read_text().splitlines()

@@ -187,6 +187,27 @@ def test_holdout_never_retrieves_the_target_itself(encoder) -> None:  # type: ig
 
 
 @pytest.mark.encoder
+def test_the_kb_tree_of_the_task_itself_is_used_without_a_model_call(encoder) -> None:  # type: ignore[no-untyped-def]
+    from localbt.generation.fragment import reused_fragment
+    from localbt.kb.store import load_kb
+    from localbt.taskspec import parse_task
+
+    own = load_kb().get("desktop-assembly")
+    steps = [[s.name for s in p.children] for p in own.root.children]
+    found = Pipeline(decoder=FakeDecoder(_answer), best_of=3).fragment("Desktop assembly")
+    assert found.calls == [] and found.source.id == "desktop-assembly"
+    assert [[s.name for s in p.children] for p in found.fragment.root.children] == steps
+    assert found.fragment.extra == {"generation": {"reused": "desktop-assembly"}}
+    # An explicit source, reuse turned off, or another phase count: the model adapts the tree.
+    named = Pipeline(decoder=FakeDecoder(_answer)).fragment("Desktop assembly", source="desktop-assembly")
+    assert len(named.calls) == 1
+    off = Pipeline(decoder=FakeDecoder(_answer), reuse_same_task=False).fragment("Desktop assembly")
+    assert len(off.calls) == 1
+    assert reused_fragment(parse_task(f"Desktop assembly in {len(steps) + 1} phases"), own) is None
+    assert reused_fragment(parse_task(f"Desktop assembly in {len(steps)} phases"), own) is not None
+
+
+@pytest.mark.encoder
 def test_eval_runs_what_the_pipeline_runs(encoder) -> None:  # type: ignore[no-untyped-def]
     """Same fragment, same source and same calls as ``Pipeline.fragment``; a failed decode of
     one candidate fails the job, as it fails ``localbt generate``."""

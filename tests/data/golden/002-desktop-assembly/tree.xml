@@ -55,12 +55,6 @@
           <Move name="Move the screws to the hard drive" object="screws" target="hard drive"/>
           <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
-        <Sequence name="Install the hard drive on the motherboard">
-          <Pick name="Pick up the hard drive" object="hard drive"/>
-          <Move name="Move the hard drive to the motherboard" object="hard drive" target="motherboard"/>
-          <Place name="Place the hard drive on the motherboard" object="hard drive" target="motherboard"/>
-          <Push name="Push the hard drive" object="hard drive"/>
-        </Sequence>
       </Sequence>
     </Sequence>
   </BehaviorTree>
