@@ -132,7 +132,11 @@ def test_run_writes_tables_json_chart_and_calls(tmp_path: Path, encoder) -> None
     png = written["chart"].read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     calls = [json.loads(line) for line in written["calls"].read_text().splitlines()]
-    assert len(calls) == 12 and {c["eval_prompt"] for c in calls} == set(rows)
+    # The KB holds two of the tasks (coffee in 3 phases, the dishes): "auto" uses those entries
+    # as they are, with no call; every other job made one.
+    reused = [r.task for r in auto if not r.calls]
+    assert reused == ["Make coffee with coffee machine in 3 phases", "Wash the dishes"]
+    assert len(calls) == 12 - len(reused) and {c["eval_prompt"] for c in calls} == set(rows)
     assert (tmp_path / "out" / "trees" / "fake-model" / "auto" / "01-desk-assembly.json").is_file()
     # Same report, same bytes (chart included).
     again = report.write_outputs(done, tmp_path / "again")
