@@ -316,3 +316,21 @@ def test_every_leaf_of_a_bound_tree_is_a_palette_node() -> None:
         if n.type == ACTION
     ]
     assert all(n.id in ids for n in bound)
+
+
+def test_the_object_keeps_its_of_phrase_and_the_target_may_follow_it() -> None:
+    p = default_palette()
+    cases = {
+        "Place two slices of butter on the board": (
+            "Place",
+            (("object", "two slices of butter"), ("target", "board")),
+        ),
+        "Place the box with the packing paper in the box": (
+            "Place",
+            (("object", "box"), ("target", "box")),
+        ),
+        "Press down on the seat": ("Push", (("object", "seat"),)),
+    }
+    for step, (skill, ports) in cases.items():
+        node = bind_action(action(step), ground_step(step), p)
+        assert (node.skill, node.ports) == (skill, ports), step

@@ -50,13 +50,34 @@ def noun_phrase(text: str) -> str:
     return " ".join(words)
 
 
+def _of_phrase(g: GroundedStep) -> str:
+    """The "of ..." that belongs to the object: "two slices" + "of butter on the board" ->
+    "of butter" (up to the next preposition)."""
+    words = (g.complement or "").split()
+    if not words or words[0].lower() != "of":
+        return ""
+    out = ["of"]
+    for w in words[1:]:
+        if w.lower() in TARGET_PREPS or w.lower() in ("with", "using", "for", "until", "by"):
+            break
+        out.append(w)
+    return " ".join(out) if len(out) > 1 else ""
+
+
 def target_of(g: GroundedStep) -> str:
-    """Where the step puts its object: a locative complement, else a motion goal; or ''."""
+    """Where the step puts its object: a locative complement, else a motion goal; or ''.
+
+    The locative phrase may follow the object's own "of ..." or the tool ("Place two slices of
+    butter on the board", "Wipe the table with a cloth in the kitchen")."""
     for part in (g.complement, g.extra):
         if not part:
             continue
         words = part.split()
-        if words[0].lower() in TARGET_PREPS and len(words) > 1:
+        skip = 0
+        if part is g.complement and words[0].lower() in ("of", "with", "using"):
+            skip = next((i for i, w in enumerate(words) if w.lower() in TARGET_PREPS), len(words))
+        words = words[skip:]
+        if words and words[0].lower() in TARGET_PREPS and len(words) > 1:
             # Only the first phrase: "on the motherboard with care" -> "motherboard".
             rest = []
             for w in words[1:]:
@@ -101,7 +122,8 @@ def tool_of(g: GroundedStep) -> str:
 
 def step_args(g: GroundedStep) -> dict[str, str]:
     """The values a step offers: ``object``, ``target`` and ``tool`` (empty when missing)."""
-    return {"object": noun_phrase(g.object), "target": target_of(g), "tool": tool_of(g)}
+    obj = " ".join(filter(None, (noun_phrase(g.object), _of_phrase(g))))
+    return {"object": obj, "target": target_of(g), "tool": tool_of(g)}
 
 
 #: Port names that mean the step's object or target in users' palettes (``NavigateTo(goal)``).
@@ -151,6 +173,9 @@ def bind_action(node: Node, g: GroundedStep, palette: Palette, best_verb: str = 
         if ports is None and not args["target"]:
             # "Move to the kitchen": no object, the goal is what is reached.
             ports = fill(skill, {"object": args["object"] or "robot", "target": ""})
+        elif ports is None and not args["object"]:
+            # "Press down on the seat": what the phrase is on is what the skill acts on.
+            ports = fill(skill, {"object": args["target"], "target": ""})
         if ports is not None:
             return bound(node, skill, ports)
     return node
