@@ -50,18 +50,32 @@ def noun_phrase(text: str) -> str:
     return " ".join(words)
 
 
+#: Prepositions whose noun phrase is what the step is done with (the ``tool`` role).
+TOOL_PREPS = frozenset({"with", "using"})
+#: Words that end an object's "of ..." or a target's noun phrase: "on the board with care".
+_PHRASE_ENDS = TARGET_PREPS | TOOL_PREPS | {"for", "until", "by"}
+#: Words that end the tool's noun phrase: "with a cloth and water" -> "cloth".
+_TOOL_ENDS = _PHRASE_ENDS | {"and"}
+
+
+def _words_until(words: list[str], ends: frozenset[str]) -> str:
+    """The words up to the first of ``ends``: the one phrase a preposition introduces."""
+    out = []
+    for w in words:
+        if w.lower() in ends:
+            break
+        out.append(w)
+    return " ".join(out)
+
+
 def _of_phrase(g: GroundedStep) -> str:
     """The "of ..." that belongs to the object: "two slices" + "of butter on the board" ->
     "of butter" (up to the next preposition)."""
     words = (g.complement or "").split()
     if not words or words[0].lower() != "of":
         return ""
-    out = ["of"]
-    for w in words[1:]:
-        if w.lower() in TARGET_PREPS or w.lower() in ("with", "using", "for", "until", "by"):
-            break
-        out.append(w)
-    return " ".join(out) if len(out) > 1 else ""
+    rest = _words_until(words[1:], _PHRASE_ENDS)
+    return f"of {rest}" if rest else ""
 
 
 def target_of(g: GroundedStep) -> str:
@@ -73,33 +87,15 @@ def target_of(g: GroundedStep) -> str:
         if not part:
             continue
         words = part.split()
-        skip = 0
-        if part is g.complement and words[0].lower() in ("of", "with", "using"):
+        if part is g.complement and words[0].lower() in ("of", *TOOL_PREPS):
             skip = next((i for i, w in enumerate(words) if w.lower() in TARGET_PREPS), len(words))
-        words = words[skip:]
-        if words and words[0].lower() in TARGET_PREPS and len(words) > 1:
+            words = words[skip:]
+        if words and words[0].lower() in TARGET_PREPS:
             # Only the first phrase: "on the motherboard with care" -> "motherboard".
-            rest = []
-            for w in words[1:]:
-                if w.lower() in TARGET_PREPS or w.lower() in (
-                    "with",
-                    "using",
-                    "for",
-                    "until",
-                    "by",
-                ):
-                    break
-                rest.append(w)
-            phrase = noun_phrase(" ".join(rest))
+            phrase = noun_phrase(_words_until(words[1:], _PHRASE_ENDS))
             if phrase:
                 return phrase
     return ""
-
-
-#: Prepositions whose noun phrase is what the step is done with (the ``tool`` role).
-TOOL_PREPS = frozenset({"with", "using"})
-#: Words that end the tool's noun phrase: "with a cloth until clean" -> "cloth".
-_TOOL_ENDS = TARGET_PREPS | TOOL_PREPS | {"for", "until", "by", "and"}
 
 
 def tool_of(g: GroundedStep) -> str:
@@ -107,16 +103,10 @@ def tool_of(g: GroundedStep) -> str:
     for part in (g.complement, g.extra):
         words = (part or "").split()
         for i, w in enumerate(words):
-            if w.lower() not in TOOL_PREPS:
-                continue
-            rest = []
-            for x in words[i + 1 :]:
-                if x.lower() in _TOOL_ENDS:
-                    break
-                rest.append(x)
-            phrase = noun_phrase(" ".join(rest))
-            if phrase:
-                return phrase
+            if w.lower() in TOOL_PREPS:
+                phrase = noun_phrase(_words_until(words[i + 1 :], _TOOL_ENDS))
+                if phrase:
+                    return phrase
     return ""
 
 
