@@ -63,6 +63,9 @@ def test_wheel_holds_kb_presets_and_licence(wheel: Path) -> None:
     assert kb == {p.name for p in (REPO / "kb").glob("*.json")}
     assert "localbt/presets_data/presets.json" in names
     assert "localbt/data/verbs_labeled.tsv" in names
+    # Every data file the package reads (the default skill palette too) travels with it.
+    data = {f"localbt/data/{p.name}" for p in (REPO / "localbt" / "data").iterdir() if p.is_file()}
+    assert data <= names
     assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
     assert not any("tests/" in n or n.endswith(".whl") for n in names)
 
@@ -115,6 +118,11 @@ def test_installed_wheel_lists_kb_and_models_from_another_folder(
     assert len(listing.splitlines()) == len(list((REPO / "kb").glob("*.json")))
     assert "tea-making" in listing
     assert "gemma-3-270m" in run("models", "list")
+    # Export reads the default skill palette from the package's data.
+    xml = run(
+        "export", str(target / "localbt" / "kb_data" / "desktop-assembly.json"), "--to", "xml"
+    )
+    assert "<TreeNodesModel>" in xml
     # The shipped KB inside the package is read-only to localbt: a one-line error, no write.
     refused = subprocess.run(
         [
