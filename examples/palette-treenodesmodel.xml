@@ -7,7 +7,7 @@
     </Action>
     <Action ID="Place">
       <input_port name="object">object in the gripper</input_port>
-      <input_port name="target">where to put it</input_port>
+      <input_port name="target" default="tray">where to put it</input_port>
     </Action>
     <Action ID="MoveArm">
       <input_port name="object">what to move</input_port>

@@ -39,11 +39,13 @@ def _words(text: str) -> set[str]:
     return {w for w in text.lower().split() if w}
 
 
-def _speaks_of_parent(parent: str, child: str) -> bool:
+def _speaks_of_parent(parent: str, child: str, implied: tuple[str, ...] = ()) -> bool:
     """Whether the sub-step's object and target are among the parent step's object, target
-    and tool (word overlap, so "CPU fan" matches "the fan"); a sub-step without an object
+    and tool (word overlap, so "CPU fan" matches "the fan"), or the ``implied`` values (the
+    tools a palette decomposition brings: "cloth" for wipe); a sub-step without an object
     ("Move to the table") is judged by its target alone."""
-    allowed = set().union(*(_words(v) for v in step_args(ground_step(parent)).values() if v))
+    values = [*step_args(ground_step(parent)).values(), *implied]
+    allowed = set().union(*(_words(v) for v in values if v))
     args = step_args(ground_step(child))
     parts = [v for k, v in args.items() if k in ("object", "target") and v and v != "robot"]
     return all(_words(p) & allowed for p in parts)
@@ -59,9 +61,10 @@ def main(argv: list[str] | None = None) -> int:
     palette = default_palette()
     pipe = Pipeline()
     leaf_ids: Counter[str] = Counter()
-    leaves = with_ports = bound = loads = 0
+    leaves = with_ports = bound = loads = successes = 0
     sub_total: Counter[str] = Counter()
     sub_own: Counter[str] = Counter()
+    sub_own_or_tool: Counter[str] = Counter()
     decomposable_to_llm: list[str] = []
     seconds: list[float] = []
     tokens = call_seconds = 0.0
@@ -89,7 +92,10 @@ def main(argv: list[str] | None = None) -> int:
             status = tick(tree, engine="btcpp", palette=palette).status
         except LocalBTError as exc:  # a leaf no palette skill covers: the robot refuses it too
             status = f"refused ({exc})"
-        loads += status == "SUCCESS"
+        # A tick ends in SUCCESS, or in FAILURE where a check step (a Condition, failing in
+        # the dry run as a Fallback's guard does) stops the procedure: both loaded and ran.
+        loads += status in ("SUCCESS", "FAILURE")
+        successes += status == "SUCCESS"
         reports = {r.path: r for r in result.construction.steps}
         for r in result.construction.steps:
             if r.depth == 0 and r.way == "llm" and palette.decomposition(r.verb):
@@ -98,6 +104,10 @@ def main(argv: list[str] | None = None) -> int:
             if parent is not None:
                 sub_total[parent.way] += 1
                 sub_own[parent.way] += _speaks_of_parent(parent.step, r.step)
+                implied = tuple(
+                    v for part in palette.decomposition(parent.verb) or () for v in part.literals
+                )
+                sub_own_or_tool[parent.way] += _speaks_of_parent(parent.step, r.step, implied)
         if args.out is not None:
             job = args.out / slug(target.task)
             job.mkdir(parents=True, exist_ok=True)
@@ -123,7 +133,10 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f"leaves with ports: {with_ports / leaves:.1%}; bound to a palette skill: {bound / leaves:.1%}"
     )
-    print(f"load and tick in BehaviorTree.CPP with only the palette registered: {loads}/{n}")
+    print(
+        f"load and tick in BehaviorTree.CPP with only the palette registered: {loads}/{n} "
+        f"({successes} end in SUCCESS with every Condition failing, the rest stop at a check)"
+    )
     for way in sorted(sub_total):
         print(
             f"sub-steps of '{way}' steps naming only the parent's object/target/tool: "
@@ -131,8 +144,11 @@ def main(argv: list[str] | None = None) -> int:
         )
     total = sum(sub_total.values())
     if total:
+        own, own_or_tool = sum(sub_own.values()), sum(sub_own_or_tool.values())
         print(
-            f"all sub-steps: {sum(sub_own.values())}/{total} ({sum(sub_own.values()) / total:.1%})"
+            f"all sub-steps: {own}/{total} ({own / total:.1%}); counting the tools the "
+            f"palette's decompositions bring ('cloth' for wipe) as the step's own: "
+            f"{own_or_tool}/{total} ({own_or_tool / total:.1%})"
         )
     print(
         f"fragment steps with a decomposable verb sent to the decoder: {len(decomposable_to_llm)}"

@@ -8,11 +8,20 @@ import itertools
 from dataclasses import replace
 
 import pytest
+from test_grammar import admits
 
 from localbt.config import DEFAULT_VERBS
 from localbt.construction.capabilities import RobotProfile
 from localbt.construction.construct import construct as construct_with_palette
-from localbt.construction.expansion import EXPANDED, KEPT, PRIMITIVE, VERBS, normalize
+from localbt.construction.expansion import (
+    EXPANDED,
+    KEPT,
+    NO_PHRASE,
+    PRIMITIVE,
+    VERBS,
+    normalize,
+    own_phrases,
+)
 from localbt.construction.palette import default_palette
 from localbt.errors import UsageError
 from localbt.llm.fake import FakeDecoder
@@ -178,7 +187,9 @@ def test_verb_restricted_strategy_is_one_level_and_whitelisted() -> None:
         "pick, drop, push, pull, rotate, move, place\n" in call.prompt
     )
     assert call.grammar is not None
-    assert 'verb ::= "Pick" | "Drop" | "Push" | "Pull" | "Rotate" | "Move" | "Place"' in call.grammar
+    # The step names one thing (the CPU): Move, whose skill needs an object and a target, has
+    # nothing to move it to, so the grammar leaves it out.
+    assert 'verb ::= "Pick" | "Drop" | "Push" | "Pull" | "Rotate" | "Place"' in call.grammar
     cpu = next(r for r in res.steps if r.step == "Install CPU")
     assert cpu.how == VERBS and cpu.substeps == 3
     subs = [r for r in res.steps if r.depth == 1]
@@ -252,38 +263,27 @@ def test_sub_steps_restating_the_step_count_as_the_step_itself() -> None:
     assert rep.how == KEPT and rep.note == "expansion returned only the step itself"
 
 
-def test_an_answer_that_only_copies_the_source_is_unusable() -> None:
-    dec = by_target({"Fasten screws": answer("Put car at a conveyor", "Lift the car")})
-    res = construct(fragment(["Fasten screws"]), source=SOURCE, decoder=dec,
-                    profile=RobotProfile("strict", DEFAULT_VERBS, 0.9))
-    rep = res.steps[0]
-    assert rep.how == KEPT and "copies steps of the source" in (rep.note or "")
-    assert res.tree.root.children[0].children[0].type == ACTION
-
-
-def test_verb_restricted_copy_of_the_source_is_asked_again_without_the_source_steps() -> None:
-    dec = FakeDecoder(
-        [answer("Pick the wheel", "Align wheel with wheel hub"),  # copies the source
-         answer("Pick the solder paste", "Place the paste on the pads")]
-    )
+def test_the_grammar_lets_sub_steps_speak_only_of_the_steps_own_nouns() -> None:
+    dec = FakeDecoder([answer("Pick the solder paste", "Place the solder paste on the pads")])
     res = construct(fragment(["Apply solder paste to the pads"]), source=SOURCE, decoder=dec,
                     strategy="verbs")
-    rep = res.steps[0]
-    assert rep.how == VERBS and "asked again" in (rep.note or "")
-    assert [c.purpose for c in dec.calls] == ["expand-verbs", "expand-verbs"]
-    assert dec.calls[0].grammar is not None and dec.calls[1].grammar is not None
-    # The second grammar refuses the source's steps; the first does not.
-    assert dec.calls[1].grammar != dec.calls[0].grammar
-    leaves = [r for r in res.steps if r.is_final_leaf]
-    assert [r.step for r in leaves] == ["Pick the solder paste", "Place the paste on the pads"]
-    assert all(r.primitive for r in leaves)
+    assert res.steps[0].how == VERBS
+    grammar = dec.calls[0].grammar
+    assert grammar is not None
+    ok = "Phase 1.\nStep 1. Pick the solder paste;\nStep 2. Place the solder paste on the pads.\n"
+    assert admits(grammar, ok)
+    # The source's steps and the task's other parts are out of reach.
+    for step in ("Pick the wheel", "Place the solder paste on the wheel", "Move the RAM"):
+        assert not admits(grammar, f"Phase 1.\nStep 1. {step};\nStep 2. Pick the pads.\n"), step
+    assert own_phrases("Attach the CPU fan to the motherboard with a screwdriver") == (
+        "CPU fan", "motherboard", "screwdriver")
 
 
-def test_verb_restricted_retry_that_copies_again_keeps_the_step() -> None:
-    copy = answer("Pick the wheel", "Align wheel with wheel hub")
-    dec = FakeDecoder([copy, copy])
-    res = construct(fragment(["Apply solder paste to the pads"]), source=SOURCE, decoder=dec,
-                    strategy="verbs")
+@pytest.mark.parametrize("strategy", ["verbs", "recursive"])
+def test_a_step_naming_nothing_is_not_expanded(strategy: str) -> None:
+    dec = FakeDecoder([])
+    res = construct(fragment(["Rest until it dries"]), source=SOURCE, decoder=dec,
+                    strategy=strategy, profile=RobotProfile("strict", DEFAULT_VERBS, 0.9))
     rep = res.steps[0]
-    assert rep.how == KEPT and "copies steps of the source" in (rep.note or "")
-    assert len(dec.calls) == 2
+    assert rep.how == KEPT and rep.note == NO_PHRASE
+    assert dec.calls == []

@@ -262,3 +262,63 @@ BANNED_VERBS = GrammarSpec(
 )
 def test_banned_steps_with_a_verb_whitelist(step: str, ok: bool) -> None:
     assert admits(build_gbnf(BANNED_VERBS), f"Phase 1.\nStep 1. {step}.\n") is ok
+
+
+PHRASED = GrammarSpec(phases=(1, 1), steps=(1, 3), verbs=("pick up", "move", "place"),
+                      phrases=("CPU fan", "motherboard"))
+
+
+@pytest.mark.parametrize(
+    ("step", "ok"),
+    [
+        ("Pick up the CPU fan", True),
+        ("Move the CPU fan to the motherboard", True),
+        ("Place the CPU fan next to the motherboard", True),
+        ("Place the motherboard", True),
+        ("Place the RAM on the motherboard", False),  # another part of the task
+        ("Place the CPU fan on the motherboard firmly", False),
+        ("Place the CPU", False),
+        ("Install the CPU fan", False),  # not a whitelisted verb
+        ("Place CPU fan", False),
+        ("Place the motherboard on the motherboard", False),  # a phrase related to itself
+    ],
+)
+def test_phrases_bind_steps_to_the_parents_nouns(step: str, ok: bool) -> None:
+    assert admits(build_gbnf(PHRASED), f"Phase 1.\nStep 1. {step}.\n") is ok
+
+
+def test_phrase_grammar_budget_covers_its_longest_step() -> None:
+    spec = GrammarSpec(phases=(1, 1), steps=(3, 3), verbs=("place",), phrases=("x" * 48, "z" * 48))
+    longest = f"Place the {'x' * 48} next to the {'z' * 48}"
+    answer = "Phase 1.\n" + "".join(f"Step {k}. {longest}{';' if k < 3 else '.'}\n" for k in (1, 2, 3))
+    assert admits(build_gbnf(spec), answer)
+    assert len(answer) <= max_chars(spec)
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"phrases": ("CPU-fan",)},
+    {"phrases": ("x" * 49,)},
+    {"phrases": ("fan",), "banned_steps": ("Pick the fan",)},
+])
+def test_bad_phrases_refused(kwargs: dict) -> None:
+    with pytest.raises(UsageError, match="phrase"):
+        GrammarSpec(phases=(1, 1), steps=(1, 1), **kwargs)
+
+
+def test_paired_verbs_must_relate_two_phrases() -> None:
+    spec = GrammarSpec(phases=(1, 1), steps=(1, 1), verbs=("pick", "move"),
+                       phrases=("fan", "board"), paired_verbs=("move",))
+    g = build_gbnf(spec)
+    assert admits(g, "Phase 1.\nStep 1. Move the fan to the board.\n")
+    assert not admits(g, "Phase 1.\nStep 1. Move the fan.\n")
+    assert admits(g, "Phase 1.\nStep 1. Pick the fan.\n")
+    # With one phrase a paired verb has nothing to relate it to.
+    one = build_gbnf(GrammarSpec(phases=(1, 1), steps=(1, 1), verbs=("pick", "move"),
+                                 phrases=("fan",), paired_verbs=("move",)))
+    assert admits(one, "Phase 1.\nStep 1. Pick the fan.\n")
+    assert not admits(one, "Phase 1.\nStep 1. Move the fan.\n")
+    with pytest.raises(UsageError, match="paired"):
+        GrammarSpec(phases=(1, 1), steps=(1, 1), verbs=("move",), phrases=("fan",),
+                    paired_verbs=("move",))
+    with pytest.raises(UsageError, match="paired"):
+        GrammarSpec(phases=(1, 1), steps=(1, 1), paired_verbs=("move",))

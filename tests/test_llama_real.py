@@ -34,9 +34,18 @@ WORDS = [1, 12]
 WHEEL_STEPS = tuple(x for phase in phases_of(WHEEL.root) for x in phase)
 BANS = [{}, {"banned_steps": WHEEL_STEPS, "banned_words": ("conveyor", "wheel", "hub", "car", "screws")}]
 
+#: Expansion grammars: the sub-steps speak only of the parent step's own noun phrases.
+PHRASES = [("CPU fan",), ("CPU fan", "motherboard", "screwdriver")]
+
 ALL_SPECS = [
     GrammarSpec(phases=p, steps=s, verbs=v, max_step_words=w, **b)  # type: ignore[arg-type]
     for p, s, v, w, b in itertools.product(PHASES, STEPS, VERBS, WORDS, BANS)
+] + [
+    GrammarSpec(phases=(1, 1), steps=s, verbs=v, phrases=ph)
+    for s, v, ph in itertools.product(STEPS, VERBS, PHRASES)
+] + [
+    GrammarSpec(phases=(1, 1), steps=s, verbs=VERBS[1], phrases=ph, paired_verbs=("move", "place"))
+    for s, ph in itertools.product(STEPS, PHRASES)
 ]
 
 #: One small spec per shape class, each decoded for real: exact/range phases, steps fixed or a
@@ -50,6 +59,9 @@ DECODED = [
     GrammarSpec(phases=(1, 1), steps=(1, 2), max_step_words=1),
     GrammarSpec(phases=(1, 2), steps=(1, 2), max_step_words=5, **BANS[1]),  # type: ignore[arg-type]
     GrammarSpec(phases=(1, 1), steps=(2, 3), verbs=VERBS[1], max_step_words=5, **BANS[1]),  # type: ignore[arg-type]
+    GrammarSpec(phases=(1, 1), steps=(2, 4), verbs=VERBS[1], phrases=PHRASES[1],
+                paired_verbs=("move",)),
+    GrammarSpec(phases=(1, 1), steps=(2, 3), phrases=PHRASES[1]),
 ]
 
 
@@ -92,6 +104,9 @@ def _check_answer(text: str, spec: GrammarSpec) -> None:
             assert len(words) <= spec.max_step_words and step[0].isupper(), text
             if spec.verbs:
                 assert any(step == v.capitalize() or step.startswith(v.capitalize() + " ") for v in spec.verbs), text
+            if spec.phrases:
+                np = "|".join(re.escape(p) for p in spec.phrases)
+                assert re.fullmatch(rf"[A-Z][a-z]*(?: up)? the (?:{np})(?: [a-z ]+ the (?:{np}))?", step), text
     banned = {" ".join(b.split()) for b in spec.banned_steps}
     assert not banned & {s for p in phases for s in p}, text
     for w in spec.banned_words:

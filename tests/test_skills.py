@@ -33,7 +33,17 @@ SOURCE = TaskTree("Wheel assembly", three_layer("Wheel assembly", [["Pick the wh
 
 def test_default_palette_is_the_papers_primitives_with_ports() -> None:
     p = default_palette()
-    assert [s.id for s in p.actions] == ["Pick", "Drop", "Place", "Move", "Push", "Pull", "Rotate"]
+    # The paper's seven primitives, and Wait for "Wait until the toast pops up".
+    assert [s.id for s in p.actions] == [
+        "Pick",
+        "Drop",
+        "Place",
+        "Move",
+        "Push",
+        "Pull",
+        "Rotate",
+        "Wait",
+    ]
     assert [s.id for s in p.conditions] == ["IsAt", "IsHolding", "Check"]
     assert p.skill("Place").port_names == ("object", "target")
     assert len(p.skills) <= 12
@@ -71,6 +81,7 @@ def test_treenodesmodel_xml_is_a_palette() -> None:
         ("reached", "out"),
     ]
     assert arm.ports[0].description == "what to move"
+    assert p.skill("Place").ports[1].default == "tray"  # BehaviorTree.CPP's default="..."
     assert load_profile(EXAMPLES / "palette-treenodesmodel.xml").verbs == ("pick", "place", "move")
 
 
@@ -257,7 +268,7 @@ def test_construction_decomposes_without_calling_the_decoder() -> None:
     # Export: palette nodes with ports, TreeNodesModel from the palette.
     xml = to_xml(res.tree)
     assert '<Pick name="Pick up the CPU fan" object="CPU fan"/>' in xml
-    assert '<input_port name="target">where to place it</input_port>' in xml
+    assert '<input_port name="target" default="its place">where to place it</input_port>' in xml
     assert "AttachTheCPUFan" not in xml
 
     # Real BehaviorTree.CPP with only the palette registered.
@@ -334,3 +345,59 @@ def test_the_object_keeps_its_of_phrase_and_the_target_may_follow_it() -> None:
     for step, (skill, ports) in cases.items():
         node = bind_action(action(step), ground_step(step), p)
         assert (node.skill, node.ports) == (skill, ports), step
+
+
+def test_waiting_steps_and_adverb_targets_bind_to_palette_skills() -> None:
+    pal = default_palette()
+    cases = {
+        "Wait until the toast pops up": ("Wait", (("until", "the toast pops up"),)),
+        "Wait for the kettle to boil": ("Wait", (("until", "the kettle to boil"),)),
+        "Move the chairs aside": ("Move", (("object", "chairs"), ("target", "aside"))),
+        # A port with a default takes it when the step has no value for it.
+        "Place the cover bolts": ("Place", (("object", "cover bolts"), ("target", "its place"))),
+    }
+    for step, (skill, ports) in cases.items():
+        node = bind_action(action(step), ground_step(step), pal)
+        assert (node.skill, node.ports) == (skill, ports), step
+
+
+def test_port_defaults_load_and_are_checked(tmp_path: Path) -> None:
+    f = tmp_path / "p.yaml"
+    f.write_text("skills:\n  - id: Go\n    ports: [{name: goal, default: home}]\n")
+    assert load_palette(f).skill("Go").ports[0].default == "home"
+    f.write_text("skills:\n  - id: Go\n    ports: [{name: goal, direction: out, default: home}]\n")
+    with pytest.raises(FormatError, match=r"p.yaml.*skills\[0\].ports\[0\].default"):
+        load_palette(f)
+
+
+def test_a_sensing_step_is_a_palette_condition_that_ticks() -> None:
+    dec = FakeDecoder([])
+    fragment = TaskTree(
+        "Boil water",
+        three_layer(
+            "Boil water",
+            [
+                [
+                    "Pick up the kettle",
+                    "Check that the kettle is unplugged and cool",
+                    "Make sure the lid is closed",
+                ]
+            ],
+        ),
+    )
+    res = construct(fragment, source=SOURCE, decoder=dec)
+    assert dec.calls == []
+    checks = res.tree.root.children[0].children[1:]
+    assert [(n.type, n.skill, n.ports) for n in checks] == [
+        (CONDITION, "Check", (("object", "kettle"), ("state", "the kettle is unplugged and cool"))),
+        (CONDITION, "Check", (("object", "lid"), ("state", "the lid is closed"))),
+    ]
+    assert {r.step: r.way for r in res.steps}["Make sure the lid is closed"] == "primitive"
+    # A failed check stops the procedure, as on the robot; with the checks passing it completes.
+    failed = ticking.tick(res.tree, engine="btcpp", palette=default_palette())
+    assert failed.status == "FAILURE"
+    assert [name for name, _ in failed.trace][-1] == "Check that the kettle is unplugged and cool"
+    passed = ticking.tick(
+        res.tree, engine="btcpp", palette=default_palette(), condition_status="SUCCESS"
+    )
+    assert passed.status == "SUCCESS"

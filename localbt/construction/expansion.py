@@ -5,12 +5,15 @@ Strategy ``recursive``: the prompt keeps the source task, the step becomes the t
 a depth limit. Strategy ``verbs``: the target is "<step> in 1 phase, only use the following verb:
 pick, drop, ..." and, beyond the paper, the grammar admits only those verbs as the first word of
 a step, so the answer is primitive by construction; depth 1. Strategy ``none`` only grounds.
+Beyond the paper too, in both strategies the grammar lets a sub-step speak only of the step's own
+object, target and tool ("Wipe the floor" cannot become "Pick up the floor with the right hand;
+Place the CPU on the motherboard"), and a step that names none of them stays a leaf.
 
 An expansion that cannot help is refused and the step stays a leaf, and the report says why:
-the depth limit is reached, the step is already being expanded higher up (a cycle), the answer
-only repeats the step, or the decoder gave nothing usable. A verb-restricted answer that only
-copies the source's steps is asked for once more with the grammar refusing those steps. Answers
-are reused for a step met twice in one tree (the same prompt gives the same greedy answer).
+the depth limit is reached, the step is already being expanded higher up (a cycle), the step
+names nothing to decompose over, the answer only repeats the step, or the decoder gave nothing
+usable. Answers are reused for a step met twice in one tree (the same prompt gives the same
+greedy answer).
 """
 
 from __future__ import annotations
@@ -22,11 +25,17 @@ from localbt.construction.capabilities import RobotProfile
 from localbt.construction.conditions import condition_text, guard
 from localbt.construction.grounding import GroundedStep, best_match, ground_step, prime
 from localbt.construction.palette import Palette
-from localbt.construction.skills import bind_action, bind_condition, decompose
+from localbt.construction.skills import (
+    bind_action,
+    bind_condition,
+    decompose,
+    sensing_condition,
+    step_args,
+)
 from localbt.errors import DecodeError, UsageError
 from localbt.generation.fragment import decode_phases
-from localbt.generation.grammar import GrammarSpec
-from localbt.generation.prompts import expansion_target, source_phases, verb_restricted_target
+from localbt.generation.grammar import MAX_PHRASE_CHARS, GrammarSpec
+from localbt.generation.prompts import expansion_target, verb_restricted_target
 from localbt.llm.base import Decoder
 from localbt.text import normalize_step
 from localbt.tree import Node, TaskTree, action, sequence
@@ -88,6 +97,26 @@ class StepReport:
 
     def to_json(self) -> dict[str, Any]:
         return {**asdict(self), "way": self.way}
+
+
+#: Why a step without an object, target or tool is not given to the model to expand.
+NO_PHRASE = "the step names no object, target or tool to decompose it over"
+
+
+def own_phrases(step: str) -> tuple[str, ...]:
+    """The step's object, target and tool as plain noun phrases ("Attach the CPU fan to the
+    motherboard" -> ("CPU fan", "motherboard")): all an expansion of the step may speak of."""
+    try:
+        args = step_args(ground_step(step))
+    except UsageError:
+        return ()
+    out: list[str] = []
+    for role in ("object", "target", "tool"):
+        words = [w for w in args[role].replace(",", " ").split() if w.isascii() and w.isalnum()]
+        phrase = " ".join(words)
+        if phrase and phrase != "robot" and len(phrase) <= MAX_PHRASE_CHARS and phrase not in out:
+            out.append(phrase)
+    return tuple(out)
 
 
 class Grade(NamedTuple):
@@ -167,10 +196,18 @@ class Expander:
         direct = self.palette.for_verb(grade.grounded.verb) is not None
         parts = None if direct or self.strategy == "none" else decompose(
             grade.grounded, self.palette)
+        sensed = None if parts or direct else sensing_condition(grade.grounded, self.palette)
         if parts:
             node, how, children = self._decomposed(step, parts, path, depth), DECOMPOSED, len(parts)
-        elif grade.primitive:
+        elif sensed is not None:
+            # "Check that the lid is sealed" senses: the palette's Condition, not an Action.
+            node, how, note = sensed, PRIMITIVE, f"a check: the palette's {sensed.skill} condition"
+        elif grade.primitive or direct:
             node = bind_action(node, grade.grounded, self.palette, grade.best_verb)
+            how = PRIMITIVE
+            if not grade.primitive:  # not one of L, but a skill of the palette realizes it
+                note = (f"bound to the palette's {node.skill}" if node.skill else
+                        "a palette skill realizes the verb, but the step fills none of its ports")
         else:
             if self.strategy == "none":
                 note = "expansion off (strategy none)"
@@ -185,24 +222,15 @@ class Expander:
                 else:
                     subs, reused = answer, key in self._reused
                     kept_subs, dropped = self._without_self(step, subs)
-                    if kept_subs and self._copies_source(kept_subs) and self.strategy == "verbs":
-                        # A verb-restricted answer that copies the source is primitive but
-                        # decomposes nothing: ask again with the source's steps refused.
-                        retry = self._decompose(step, ban_source=True)
-                        if not isinstance(retry, str):
-                            kept_subs, dropped = self._without_self(step, retry)
-                            note = "first answer copied the source; asked again without its steps"
                     if not kept_subs:
                         note = "expansion returned only the step itself"
-                    elif self._copies_source(kept_subs):
-                        note = "unusable expansion: it only copies steps of the source task"
                     else:
                         above = ancestors + (key, action_key(step))
                         kids = self._children(kept_subs, path, depth, above)
                         node = sequence(step, kids)
                         children = len(kids)
                         how = VERBS if self.strategy == "verbs" else EXPANDED
-                        notes = [note] if note else []
+                        notes = []
                         if dropped:
                             notes.append(f"dropped {dropped} sub-step(s) repeating the step")
                         if reused:
@@ -249,23 +277,28 @@ class Expander:
         best, score = best_match(g.verb, self.profile)
         return Grade(step, g, best, score, score >= self.profile.threshold)
 
-    def _decompose(self, step: str, *, ban_source: bool = False) -> list[str] | str:
+    def _decompose(self, step: str) -> list[str] | str:
         """Sub-steps from the decoder, or a note saying why there are none (cached per step).
 
-        ``ban_source``: the grammar refuses the source's own steps word for word."""
-        key = normalize(step) + ("\x00ban" if ban_source else "")
+        The grammar lets the sub-steps speak only of the step's own object, target and tool
+        (``own_phrases``): a tiny model otherwise lists the other parts of the task or the
+        source's, and a step that names none of them is not expanded."""
+        key = normalize(step)
         if key in self._answers:
             self._reused.add(key)
             return self._answers[key]
-        banned = self._source_steps() if ban_source else ()
+        phrases = own_phrases(step)
+        if not phrases:
+            self._answers[key] = NO_PHRASE
+            return NO_PHRASE
         if self.strategy == "verbs":
             target = verb_restricted_target(step, self.profile.verbs)
             spec = GrammarSpec(phases=(1, 1), steps=self.steps, verbs=self.profile.verbs,
-                               banned_steps=banned)
+                               phrases=phrases, paired_verbs=self._paired_verbs())
             purpose = "expand-verbs"
         else:
             target = expansion_target(step)
-            spec = GrammarSpec(phases=(1, 1), steps=self.steps, banned_steps=banned)
+            spec = GrammarSpec(phases=(1, 1), steps=self.steps, phrases=phrases)
             purpose = "expand"
         result: list[str] | str
         try:
@@ -281,21 +314,27 @@ class Expander:
         self._answers[key] = result
         return result
 
+    def _paired_verbs(self) -> tuple[str, ...]:
+        """The capability verbs whose palette skill needs two values without a default (Move:
+        object and target): a sub-step with one of them must name two of the step's phrases,
+        or the leaf could not be bound."""
+        paired = []
+        for verb in self.profile.verbs:
+            skill = self.palette.for_verb(verb)
+            needed = [] if skill is None else [
+                p for p in skill.ports if p.direction != "out" and not p.default]
+            if len(needed) >= 2:
+                paired.append(verb)
+        if len(paired) == len(self.profile.verbs):
+            return ()  # a profile of two-port verbs only: the grammar must still admit a step
+        return tuple(paired)
+
     @staticmethod
     def _without_self(step: str, subs: list[str]) -> tuple[list[str], int]:
         """Sub-steps that do not restate the step (same text, or same verb and object)."""
         key, act = normalize(step), action_key(step)
         kept = [s for s in subs if normalize(s) != key and action_key(s) != act]
         return kept, len(subs) - len(kept)
-
-    def _source_steps(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(s for p in source_phases(self.source.root) for s in p))
-
-    def _copies_source(self, subs: list[str]) -> bool:
-        """True when every sub-step is a step of the source task, word for word: a small model
-        continuing the prompt's pattern, not a decomposition of the step."""
-        known = {normalize(s) for s in self._source_steps()}
-        return all(normalize(s) in known for s in subs)
 
     def _children(
         self, subs: list[str], path: str, depth: int, ancestors: tuple[str, ...]

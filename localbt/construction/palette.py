@@ -39,11 +39,14 @@ _PALETTE_KEYS = {"name", "skills", "decompositions", "threshold", "encoding"}
 
 @dataclass(frozen=True)
 class Port:
-    """One port of a skill: ``name``, ``direction`` (in, out, inout) and what it means."""
+    """One port of a skill: ``name``, ``direction`` (in, out, inout) and what it means.
+    ``default``: the value an input port takes when a step has none for it (BehaviorTree.CPP's
+    ``default`` attribute; "Place the bolts" is placed at ``target="its place"``)."""
 
     name: str
     direction: str = "in"
     description: str = ""
+    default: str = ""
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,13 @@ class Part:
 
     skill: Skill
     sources: tuple[tuple[str, tuple[str, ...]], ...] = ()
+
+    @property
+    def literals(self) -> tuple[str, ...]:
+        """The quoted values this part may use ("cloth" of ``tool|'cloth'``)."""
+        return tuple(
+            m.group(1) for _, alts in self.sources for a in alts if (m := _LITERAL.match(a))
+        )
 
     def args(self, step: dict[str, str]) -> dict[str, str]:
         """The values this part offers its skill's ports, given the step's roles."""
@@ -180,7 +190,12 @@ class Palette:
                     "kind": s.kind,
                     "verbs": list(s.verbs),
                     "ports": [
-                        {"name": p.name, "direction": p.direction, "description": p.description}
+                        {
+                            "name": p.name,
+                            "direction": p.direction,
+                            "description": p.description,
+                            **({"default": p.default} if p.default else {}),
+                        }
                         for p in s.ports
                     ],
                     **({"phrase": s.phrase} if s.phrase else {}),
@@ -213,7 +228,7 @@ def _port(raw: Any, where: str, field_name: str) -> Port:
         raw = {"name": raw}
     if not isinstance(raw, dict) or not isinstance(raw.get("name"), str):
         raise _fail(where, field_name, "must be a port name or a mapping with 'name'")
-    unknown = sorted(set(raw) - {"name", "direction", "description"})
+    unknown = sorted(set(raw) - {"name", "direction", "description", "default"})
     if unknown:
         raise _fail(where, field_name, f"has unknown key(s) {', '.join(unknown)}")
     direction = raw.get("direction", "in")
@@ -226,7 +241,12 @@ def _port(raw: Any, where: str, field_name: str) -> Port:
     desc = raw.get("description", "")
     if not isinstance(desc, str):
         raise _fail(where, f"{field_name}.description", "must be a string")
-    return Port(raw["name"], direction, desc)
+    default = raw.get("default", "")
+    if not isinstance(default, str):
+        raise _fail(where, f"{field_name}.default", "must be a string")
+    if default and direction == "out":
+        raise _fail(where, f"{field_name}.default", "is for input ports only")
+    return Port(raw["name"], direction, desc, default.strip())
 
 
 def _skill(raw: Any, where: str, index: int) -> Skill:
@@ -356,6 +376,7 @@ def palette_from_xml(text: str, where: str, default_name: str) -> Palette:
                     "name": p.get("name"),
                     "direction": _PORT_TAGS[p.tag],
                     "description": p.get("description") or p.text,
+                    "default": p.get("default") or "",
                 }
             )
         raw.append({"id": ident, "kind": el.tag, "ports": ports})

@@ -95,7 +95,28 @@ def target_of(g: GroundedStep) -> str:
             phrase = noun_phrase(_words_until(words[1:], _PHRASE_ENDS))
             if phrase:
                 return phrase
-    return ""
+    return _adverb_target(g)
+
+
+#: Words that end a step as where its object goes: "Move the chairs aside", "Put the tools away".
+ADVERB_TARGETS = frozenset(
+    {"aside", "away", "back", "outside", "inside", "upstairs", "downstairs", "forward", "backward"}
+)
+
+
+def _adverb_target(g: GroundedStep) -> str:
+    words = g.text.lower().split()
+    return words[-1] if len(words) > 2 and words[-1] in ADVERB_TARGETS else ""
+
+
+def until_of(g: GroundedStep) -> str:
+    """What a waiting step waits for: "Wait until the toast pops up" -> "the toast pops up",
+    "Wait for the kettle to boil" -> "the kettle to boil", "Wait 5 minutes" -> "5 minutes"."""
+    words = g.text.split()[len(g.verb.split()) :]
+    for i, w in enumerate(words):
+        if w.lower() in ("until", "for", "till"):
+            return " ".join(words[i + 1 :])
+    return " ".join(words)
 
 
 def tool_of(g: GroundedStep) -> str:
@@ -111,9 +132,16 @@ def tool_of(g: GroundedStep) -> str:
 
 
 def step_args(g: GroundedStep) -> dict[str, str]:
-    """The values a step offers: ``object``, ``target`` and ``tool`` (empty when missing)."""
+    """The values a step offers: ``object``, ``target`` and ``tool`` (empty when missing), and
+    for a waiting step what it waits for (``until``)."""
     obj = " ".join(filter(None, (noun_phrase(g.object), _of_phrase(g))))
-    return {"object": obj, "target": target_of(g), "tool": tool_of(g)}
+    target = target_of(g)
+    if target and obj.endswith(f" {target}") and target in ADVERB_TARGETS:
+        obj = obj[: -len(target) - 1]  # "Move the chairs aside": the chairs go aside
+    args = {"object": obj, "target": target, "tool": tool_of(g)}
+    if g.head == "wait":
+        args["until"] = until_of(g)
+    return args
 
 
 #: Port names that mean the step's object or target in users' palettes (``NavigateTo(goal)``).
@@ -133,13 +161,18 @@ PORT_ALIASES: dict[str, str] = {
 }
 
 
-def fill(skill: Skill, args: dict[str, str]) -> tuple[tuple[str, str], ...] | None:
-    """The skill's input ports filled from ``args``; None when an input port stays empty."""
+def fill(
+    skill: Skill, args: dict[str, str], *, defaults: bool = False
+) -> tuple[tuple[str, str], ...] | None:
+    """The skill's input ports filled from ``args`` (and, with ``defaults``, a port the step
+    has no value for from the port's declared default); None when an input port stays empty."""
     ports = []
     for p in skill.ports:
         if p.direction == "out":
             continue
         value = args.get(p.name) or args.get(PORT_ALIASES.get(p.name, ""), "")
+        if not value and defaults:
+            value = p.default
         if not value:
             return None
         ports.append((p.name, value))
@@ -166,6 +199,9 @@ def bind_action(node: Node, g: GroundedStep, palette: Palette, best_verb: str = 
         elif ports is None and not args["object"]:
             # "Press down on the seat": what the phrase is on is what the skill acts on.
             ports = fill(skill, {"object": args["target"], "target": ""})
+        if ports is None:
+            # "Place the cover bolts": a port the step leaves open takes the palette's default.
+            ports = fill(skill, args, defaults=True)
         if ports is not None:
             return bound(node, skill, ports)
     return node
@@ -214,6 +250,46 @@ def bind_condition(text: str, g: GroundedStep, palette: Palette) -> Node:
         if ports is not None:
             return bound(node, skill, ports)
     return node
+
+
+#: Verbs of a step that only senses: "Check that the eggs are set" is a Condition, not an Action.
+SENSING_VERBS = frozenset({"check", "verify", "ensure", "confirm", "make sure"})
+#: Words that open the clause a sensing step checks ("Check THAT the lid is sealed").
+_CLAUSE_OPENERS = frozenset({"that", "if", "whether"})
+#: Verbs that end the subject of a checked clause ("the lid IS sealed" -> lid).
+_CLAUSE_VERBS = frozenset(
+    "is are was were has have fits fit sits sit stays stay looks look reads read shows show "
+    "holds hold can will does do".split()
+)
+
+
+def sensing_condition(g: GroundedStep, palette: Palette) -> Node | None:
+    """A sensing step as a palette Condition ("Check that the kettle is cool" ->
+    ``Check(object="kettle", state="the kettle is cool")``), or None when the step does not
+    sense or the palette has no Condition its values fill."""
+    words = g.text.split()
+    verb = next(
+        (v for v in SENSING_VERBS if [w.lower() for w in words[: len(v.split())]] == v.split()),
+        None,
+    )
+    if verb is None:
+        return None
+    words = words[len(verb.split()) :]
+    if words and words[0].lower() in _CLAUSE_OPENERS:
+        words = words[1:]
+    state = " ".join(words)
+    if not state:
+        return None
+    subject = _words_until(words, _CLAUSE_VERBS)
+    obj = noun_phrase(subject) if subject != state else step_args(g)["object"]
+    args = {**step_args(g), "object": obj or "robot", "state": state}
+    node = Node(CONDITION, g.text)
+    chosen = [c for c in palette.conditions if {w.lower() for w in words} & set(c.verbs)]
+    for skill in chosen + [c for c in palette.conditions if c.default]:
+        ports = fill(skill, args)
+        if ports is not None:
+            return bound(node, skill, ports)
+    return None
 
 
 def unbound_steps(root: Node, palette: Palette) -> list[str]:

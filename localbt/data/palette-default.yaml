@@ -16,7 +16,7 @@ skills:
     phrase: "Place the {object} on the {target}"
     ports:
       - {name: object, description: "what to place"}
-      - {name: target, description: "where to place it"}
+      - {name: target, description: "where to place it", default: "its place"}
   - id: Move
     verbs: [move, carry, bring, transport, transfer, navigate, go]
     phrase: "Move the {object} to the {target}"
@@ -35,6 +35,10 @@ skills:
     verbs: [rotate, turn, twist, spin]
     phrase: "Rotate the {object}"
     ports: [{name: object, description: "what to rotate"}]
+  - id: Wait
+    verbs: [wait, wait for, wait until]
+    phrase: "Wait until {until}"
+    ports: [{name: until, description: "what to wait for, in words (an event or a duration)"}]
   - id: IsAt
     kind: Condition
     verbs: [reaches, at, reached, placed, positioned, inserted, attached, mounted, installed, connected]

@@ -133,14 +133,17 @@ def _declaration(ident: str, model: _Model) -> list[str]:
     """The TreeNodesModel lines of one node: a palette skill with its own ports, else inputs."""
     head = f'    <{model.kind} ID="{_attr(ident, "TreeNodesModel")}"'
     if model.skill is not None:
-        ports = [(DIRECTIONS[p.direction], p.name, p.description) for p in model.skill.ports]
+        ports = [(DIRECTIONS[p.direction], p.name, p.description, p.default)
+                 for p in model.skill.ports]
     else:
-        ports = [("input_port", port, "") for port in sorted(model.ports)]
+        ports = [("input_port", port, "", "") for port in sorted(model.ports)]
     if not ports:
         return [head + "/>"]
     lines = [head + ">"]
-    for tag, name, desc in ports:
+    for tag, name, desc, default in ports:
         open_tag = f'      <{tag} name="{_attr(name, "TreeNodesModel")}"'
+        if default:
+            open_tag += f' default="{_attr(default, "TreeNodesModel")}"'
         lines.append(f"{open_tag}>{_attr(desc, 'TreeNodesModel')}</{tag}>" if desc else open_tag + "/>")
     lines.append(f"    </{model.kind}>")
     return lines

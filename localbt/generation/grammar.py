@@ -4,7 +4,8 @@ The grammar, not the model, writes the numbering ("Phase 2.", "Step 3."), so the
 reads back into a 3-layer tree. What the model chooses is bounded: how many phases (exactly N, or
 a range), how many steps per phase (a range), and each step's words: a capitalized verb first
 (optionally from a whitelist), then at most ``max_step_words - 1`` plain words from a safe
-character set. ``;`` separates steps inside a phase and ``.`` ends a phase, as in the paper.
+character set, or, for expansions, only the given noun phrases ("Pick the fan", "Move the fan to
+the motherboard"). ``;`` separates steps inside a phase and ``.`` ends a phase, as in the paper.
 
 Shape of the text a grammar admits (one phase, two steps)::
 
@@ -30,6 +31,13 @@ from localbt.text import is_verb_name
 MAX_PHASES = 12
 MAX_STEPS = 12
 MAX_WORDS = 32
+#: Longest noun phrase a phrase-bound grammar takes ("CPU fan", "cup of tea").
+MAX_PHRASE_CHARS = 48
+#: How a phrase-bound step may relate its two phrases ("Move the fan to the motherboard").
+PHRASE_PREPOSITIONS: tuple[str, ...] = (
+    "to", "on", "onto", "in", "into", "from", "with", "under", "over", "off", "next to",
+)
+_PHRASE_RE = re.compile(r"^[A-Za-z0-9]+(?: [A-Za-z0-9]+)*$")
 
 
 @dataclass(frozen=True)
@@ -45,6 +53,13 @@ class GrammarSpec:
     banned_steps: tuple[str, ...] = ()
     #: Words no step may use after its verb (matched as written, lower- and capitalized).
     banned_words: tuple[str, ...] = ()
+    #: When given, every step speaks only of these noun phrases: "Verb the P" or "Verb the P
+    #: prep the Q" (P, Q from the list, prep from ``PHRASE_PREPOSITIONS``). Expansions use it so
+    #: that a step's sub-steps handle the step's own object, target and tool and nothing else.
+    phrases: tuple[str, ...] = ()
+    #: Verbs of the whitelist that, with ``phrases``, must relate two of them ("Move the fan to
+    #: the motherboard"): the robot's skill of the verb needs an object and a target.
+    paired_verbs: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         for label, (lo, hi), limit in (
@@ -57,6 +72,20 @@ class GrammarSpec:
             raise UsageError(f"max_step_words {self.max_step_words} must lie within 1..{MAX_WORDS}")
         if not (2 <= self.max_word_chars <= 40):
             raise UsageError(f"max_word_chars {self.max_word_chars} must lie within 2..40")
+        for phrase in self.phrases:
+            if not _PHRASE_RE.match(phrase) or len(phrase) > MAX_PHRASE_CHARS:
+                raise UsageError(
+                    f"grammar phrase {phrase!r} must be plain words (letters and digits) of at "
+                    f"most {MAX_PHRASE_CHARS} characters"
+                )
+        if self.phrases and (self.banned_steps or self.banned_words):
+            raise UsageError("grammar phrases cannot be combined with banned steps or words")
+        if self.paired_verbs and (not self.phrases or self.verbs is None
+                                  or not set(self.paired_verbs) <= set(self.verbs)):
+            raise UsageError("grammar paired verbs must be verbs of the whitelist, with phrases")
+        if (self.paired_verbs and len(set(self.phrases)) == 1
+                and set(self.verbs or ()) <= set(self.paired_verbs)):
+            raise UsageError("grammar with one phrase and only paired verbs admits no step")
         if self.verbs is not None:
             if not self.verbs:
                 raise UsageError("verb whitelist is empty")
@@ -215,18 +244,51 @@ class _Rules:
         return name
 
 
+def _verb_rule(spec: GrammarSpec) -> str:
+    if spec.verbs is None:
+        return f"verb ::= [A-Z] [a-z]{{1,{spec.max_word_chars - 1}}}"
+    return "verb ::= " + " | ".join(_lit(capitalized(v)) for v in spec.verbs)
+
+
+def _phrase_rules(spec: GrammarSpec) -> list[str]:
+    """Steps about the spec's phrases only: "Verb the P" or "Verb the P prep the Q", Q another
+    phrase than P ("Place the dishes on the dishes" is not a step); a paired verb always has Q."""
+    phrases = list(dict.fromkeys(spec.phrases))
+    n = len(phrases)
+    paired = list(spec.paired_verbs) if n > 1 else []
+    single = None if spec.verbs is None else [v for v in spec.verbs if v not in spec.paired_verbs]
+    the = _lit(" the ")
+    alts = []
+    rules: list[str] = []
+    if single is None or single:
+        alts.append(f"verb {the} ({' | '.join(f'np{i}' for i in range(n))})")
+        rules.append(_verb_rule(spec) if single is None else
+                     "verb ::= " + " | ".join(_lit(capitalized(v)) for v in single))
+    if paired:
+        alts.append(f"pverb {the} ({' | '.join(f'pair{i}' for i in range(n))})")
+        rules.append("pverb ::= " + " | ".join(_lit(capitalized(v)) for v in paired))
+    rules.insert(0, "text ::= " + " | ".join(alts))
+    if n > 1:
+        rules.append("prep ::= " + " | ".join(_lit(p) for p in PHRASE_PREPOSITIONS))
+    for i, phrase in enumerate(phrases):
+        others = " | ".join(_lit(q) for j, q in enumerate(phrases) if j != i)
+        second = f"{_lit(' ')} prep {the} ({others})"
+        rules.append(f"np{i} ::= {_lit(phrase)}" + (f" ({second})?" if n > 1 else ""))
+        if paired:
+            rules.append(f"pair{i} ::= {_lit(phrase)} {second}")
+    return rules
+
+
 def _text_rules(spec: GrammarSpec) -> list[str]:
+    if spec.phrases:
+        return _phrase_rules(spec)
     r = _Rules(spec)
     more = spec.max_step_words - 1
     rules: list[str] = []
     word = r.word_except(frozenset())
     if more:
         rules.append(f'free{more} ::= ({SEP} {word}){{0,{more}}}')
-    if spec.verbs is None:
-        rules.append(f"verb ::= [A-Z] [a-z]{{1,{spec.max_word_chars - 1}}}")
-    else:
-        alts = " | ".join(_lit(capitalized(v)) for v in spec.verbs)
-        rules.append(f"verb ::= {alts}")
+    rules.append(_verb_rule(spec))
     banned = [w for w in (_words_of(s) for s in spec.banned_steps) if w]
     if not banned:
         rules.insert(0, f"text ::= verb free{more}" if more else "text ::= verb")
@@ -350,6 +412,10 @@ def max_chars(spec: GrammarSpec) -> int:
     s_hi = spec.steps[1]
     # First word at most _longest_verb; each further word: space + chars + comma.
     text = _longest_verb(spec) + (spec.max_step_words - 1) * (spec.max_word_chars + 2)
+    if spec.phrases:
+        longest = max(len(p) for p in spec.phrases)
+        prep = max(len(p) for p in PHRASE_PREPOSITIONS)
+        text = max(text, _longest_verb(spec) + 2 * (len(" the ") + longest) + 1 + prep)
     total = 0
     for i in range(1, p_hi + 1):
         total += len(f"Phase {i}.\n")
