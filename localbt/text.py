@@ -162,6 +162,56 @@ def near_repeat(a: str, b: str, *, threshold: float = COPY_THRESHOLD) -> bool:
     return bool(pa.complement) and pa.complement == pb.complement
 
 
+_ES_PLURAL = re.compile(r"^(.{2,}(?:sh|ch|x|ss))e$")  # "dishes" is "dishe" after drop_plural_s
+#: Nouns of work whose verb the suffix rules of ``verb_of_noun`` cannot find.
+_WORK_NOUNS: dict[str, str] = {"assembly": "assemble", "maintenance": "maintain", "setup": "set up"}
+
+
+def verb_of_noun(word: str) -> str | None:
+    """The verb a noun of work names ("installation" -> install, "replacement" -> replace,
+    "cleaning" -> clean, "repair" -> repair), confirmed by the imperative-verb list; else None."""
+    if word in _WORK_NOUNS:
+        return _WORK_NOUNS[word]
+    verbs = imperative_verbs()
+    candidates = [word]
+    for suffix, cuts in (
+        ("ing", (3, 4)),
+        ("ation", (5,)),
+        ("ion", (3,)),
+        ("ment", (4,)),
+        ("al", (2,)),
+    ):
+        if word.endswith(suffix) and len(word) > len(suffix) + 2:
+            for cut in cuts:
+                stem = word[:-cut]
+                candidates += [stem, stem + "e"]
+    for candidate in candidates:
+        if candidate in verbs:
+            return candidate
+    return None
+
+
+def task_key(core: str) -> tuple[str, ...]:
+    """What a task does, in one word order: "Desktop assembly" and "Assemble a desktop" are both
+    ``("assemble", "desktop")``, "Dish washing" and "Wash the dishes" ``("wash", "dish")``.
+    Words as ``normalize_step`` gives them (and "-shes", "-ches", "-xes", "-sses" plurals folded
+    too); a task ending with a noun of work (``verb_of_noun``) has that verb moved to the front
+    when it does not start with a verb, or starts with one but reads as a noun phrase: no
+    article, and a noun of work ending in -ing/-ion/-ment ("Plant watering", "Light bulb
+    replacement")."""
+    words = tuple(_ES_PLURAL.sub(r"\1", w) for w in normalize_step(core))
+    if len(words) < 2:
+        return words
+    verb = verb_of_noun(words[-1])
+    if verb is None:
+        return words
+    if words[0] in imperative_verbs():
+        has_article = any(w in ARTICLES for w in _WORD.findall(core.lower()))
+        if has_article or not words[-1].endswith(("ing", "ion", "ment")):
+            return words
+    return (*verb.split(), *words[:-1])
+
+
 def subject_words(task: str) -> frozenset[str]:
     """The words of a task's core that name what it works on ("Wheel assembly" -> {wheel}):
     verbs and words for the kind of work left out, plural ``s`` dropped."""

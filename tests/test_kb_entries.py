@@ -1,5 +1,5 @@
 """Every shipped knowledge-base entry is a procedure a robot could follow: it loads, its id and
-task are unique, every step starts with an imperative verb, and no step is written twice
+task are unique (however the task is phrased), every step starts with an imperative verb, and no step is written twice
 (articles, case and plural -s aside)."""
 
 from __future__ import annotations
@@ -9,7 +9,7 @@ from collections import Counter
 import pytest
 
 from localbt.kb.store import load_kb
-from localbt.text import imperative_verbs, normalize_step
+from localbt.text import imperative_verbs, normalize_step, task_key
 from localbt.tree import ACTION, walk
 
 KB = load_kb()
@@ -29,9 +29,10 @@ def test_the_kb_covers_the_field() -> None:
 
 def test_ids_and_tasks_are_unique() -> None:
     ids = Counter(e.id for e in ENTRIES)
-    tasks = Counter(e.task.lower() for e in ENTRIES)
+    # However it is phrased: "Bookshelf assembly" and "Assemble a bookshelf" are one task.
+    tasks = Counter(task_key(e.task) for e in ENTRIES)
     assert [i for i, n in ids.items() if n > 1] == []
-    assert [t for t, n in tasks.items() if n > 1] == []
+    assert [" ".join(t) for t, n in tasks.items() if n > 1] == []
 
 
 @pytest.mark.parametrize("entry", ENTRIES, ids=lambda e: e.id)

@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from localbt.config import REPO_DIR
+from localbt.generation.selection import same_task
 from localbt.kb.embedding import LONG, SHORT, humanize, tokenize, weights_for
 from localbt.kb.retrieve import Retriever, get_retriever, retrieval_text
 from localbt.kb.store import load_kb
@@ -26,23 +27,25 @@ def retriever(tmp_path_factory: pytest.TempPathFactory, encoder):  # type: ignor
         mp.undo()
 
 
-def _labeled() -> list[tuple[str, str]]:
+def _labeled() -> list[tuple[str, frozenset[str]]]:
     rows = []
     for line in QUERIES.read_text(encoding="utf-8").splitlines():
         if line.strip() and not line.startswith("#"):
-            query, domain = line.split("\t")
-            rows.append((query, domain))
+            query, domains = line.split("\t")
+            rows.append((query, frozenset(domains.split("|"))))
     return rows
 
 
 def test_domain_accuracy_on_held_out_phrases(retriever) -> None:  # type: ignore[no-untyped-def]
     rows = _labeled()
     assert len(rows) >= 40
-    kb_tasks = {t.task.lower() for t in retriever.kb}
-    assert not [q for q, _ in rows if q.lower() in kb_tasks], "queries must not be KB tasks"
-    assert {d for _, d in rows} <= set(retriever.kb.domains)
+    kb_tasks = [t.task for t in retriever.kb]
+    assert not [q for q, _ in rows if any(same_task(q, t) for t in kb_tasks)], (
+        "queries must not be KB tasks"
+    )
+    assert set().union(*(d for _, d in rows)) <= set(retriever.kb.domains)
     results = retriever.search_many([q for q, _ in rows], 1)
-    hits = [retriever.kb.get(r[0][0]).domain == d for r, (_, d) in zip(results, rows)]
+    hits = [retriever.kb.get(r[0][0]).domain in d for r, (_, d) in zip(results, rows)]
     accuracy = sum(hits) / len(rows)
     misses = [q for (q, _), h in zip(rows, hits) if not h]
     assert accuracy >= 0.90, f"top-1 domain accuracy {accuracy:.3f}; misses: {misses}"

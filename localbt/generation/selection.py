@@ -25,7 +25,7 @@ from typing import Any
 from localbt.errors import UsageError
 from localbt.evaluation import measures as metrics
 from localbt.taskspec import parse_task
-from localbt.text import normalize_step, step_similarity, step_words, subject_words
+from localbt.text import step_similarity, step_words, subject_words, task_key
 from localbt.tree import TaskTree
 
 
@@ -137,10 +137,11 @@ def score_candidate(
 
 
 def same_task(a: str, b: str) -> bool:
-    """Same task once normalized (case, articles, punctuation, options such as "in N phases")."""
+    """Same task once normalized (case, articles, punctuation, options such as "in N phases"),
+    whichever way it is phrased ("Nightstand assembly" is "Assemble a nightstand": ``task_key``)."""
 
     try:
-        return normalize_step(parse_task(a).core) == normalize_step(parse_task(b).core)
+        return task_key(parse_task(a).core) == task_key(parse_task(b).core)
     except UsageError:
         return False
 

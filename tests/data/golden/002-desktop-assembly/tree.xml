@@ -68,7 +68,7 @@
     </Action>
     <Action ID="Place">
       <input_port name="object">what to place</input_port>
-      <input_port name="target">where to place it</input_port>
+      <input_port name="target" default="its place">where to place it</input_port>
     </Action>
     <Action ID="Push">
       <input_port name="object">what to push</input_port>

@@ -37,12 +37,7 @@
       <Sequence name="Phase 5">
         <Fallback name="Wait until the brewing ends">
           <Check name="if brewing ends" object="robot" state="brewing ends"/>
-          <Sequence name="Wait until the brewing ends">
-            <Place name="Place the cup under the spout" object="cup" target="spout"/>
-            <Push name="Push the button" object="button"/>
-            <Pull name="Pull the button" object="button"/>
-            <Place name="Place the cup in the basket" object="cup" target="basket"/>
-          </Sequence>
+          <Wait name="Wait until the brewing ends" until="the brewing ends"/>
         </Fallback>
         <Sequence name="Pour the coffee into the cup">
           <Pick name="Pick up the coffee" object="coffee"/>
@@ -65,16 +60,16 @@
     </Action>
     <Action ID="Place">
       <input_port name="object">what to place</input_port>
-      <input_port name="target">where to place it</input_port>
-    </Action>
-    <Action ID="Pull">
-      <input_port name="object">what to pull</input_port>
+      <input_port name="target" default="its place">where to place it</input_port>
     </Action>
     <Action ID="Push">
       <input_port name="object">what to push</input_port>
     </Action>
     <Action ID="Rotate">
       <input_port name="object">what to rotate</input_port>
+    </Action>
+    <Action ID="Wait">
+      <input_port name="until">what to wait for, in words (an event or a duration)</input_port>
     </Action>
     <Condition ID="Check">
       <input_port name="object">what the state is about</input_port>
