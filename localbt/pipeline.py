@@ -241,6 +241,12 @@ class Pipeline:
         calls = list(self.decoder.calls[first_call:])
         return FragmentResult(fragment, source_tree, calls, candidates)
 
+    def forget_calls(self) -> None:
+        """Drop the decoder's record of the calls made so far. ``generate`` returns each task's
+        calls in its result; a batch calls this after every job so that the record (prompts
+        and grammars of every call) does not grow with the batch."""
+        self.decoder.calls.clear()
+
     def _check_phases(self, spec: TaskSpec, phases: int | None) -> int | None:
         if phases is None:
             return None

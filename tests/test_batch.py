@@ -178,3 +178,41 @@ def test_cli_json_summary_and_quiet(
     assert main(["run", str(jobs_file), "--out", str(tmp_path / "again")]) == 0
     captured = capsys.readouterr()
     assert "[2/2]" in captured.err and captured.out.startswith("id ")
+
+
+class ForgetfulGenerator(ScriptedGenerator):
+    """Keeps a record of its calls, as the pipeline's decoder does, and can drop it."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.record: list[CallRecord] = []
+        self.forgotten = 0
+
+    def generate(self, task: str, **options: Any) -> Result:
+        self.record.append(CallRecord("phase-step", task, "", 1, 1, 0.1, None, "fake"))
+        return super().generate(task, **options)
+
+    def forget_calls(self) -> None:
+        self.forgotten += 1
+        self.record.clear()
+
+
+def test_a_long_batch_does_not_keep_every_jobs_calls(tmp_path: Path) -> None:
+    gen = ForgetfulGenerator()
+    jobs = [Job(f"{i:03d}", "FAIL now" if i == 2 else f"Task {i}", i) for i in range(1, 6)]
+    report = run(jobs, tmp_path / "out", gen)
+    assert [o.status for o in report.outcomes] == ["ok", "error", "ok", "ok", "ok"]
+    # After every job, failed ones too; each job's calls are in its own calls.jsonl.
+    assert gen.forgotten == 5 and gen.record == []
+    assert (tmp_path / "out" / "005" / "calls.jsonl").read_text().count("\n") == 1
+
+
+def test_pipeline_forget_calls_empties_the_decoders_record() -> None:
+    from localbt.llm.fake import FakeDecoder
+    from localbt.pipeline import Pipeline
+
+    dec = FakeDecoder()
+    dec.calls.append(CallRecord("phase-step", "p", "", 1, 1, 0.1, None, "fake"))
+    pipe = Pipeline(decoder=dec)
+    pipe.forget_calls()
+    assert dec.calls == []

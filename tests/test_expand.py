@@ -277,6 +277,8 @@ def test_the_grammar_lets_sub_steps_speak_only_of_the_steps_own_nouns() -> None:
         assert not admits(grammar, f"Phase 1.\nStep 1. {step};\nStep 2. Pick the pads.\n"), step
     assert own_phrases("Attach the CPU fan to the motherboard with a screwdriver") == (
         "CPU fan", "motherboard", "screwdriver")
+    # "to test them" is what the step is for, not where anything goes.
+    assert own_phrases("Run the wipers with washer fluid to test them") == ("wipers", "washer fluid")
 
 
 @pytest.mark.parametrize("strategy", ["verbs", "recursive"])

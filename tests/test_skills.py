@@ -15,7 +15,13 @@ from localbt.construction.capabilities import load_profile
 from localbt.construction.construct import construct
 from localbt.construction.grounding import ground_step
 from localbt.construction.palette import default_palette, load_palette
-from localbt.construction.skills import bind_action, bind_condition, decompose, unbound_steps
+from localbt.construction.skills import (
+    bind_action,
+    bind_condition,
+    decompose,
+    sensing_condition,
+    unbound_steps,
+)
 from localbt.errors import ExportError, FormatError
 from localbt.formats import ticking
 from localbt.formats.btcpp_write import to_xml
@@ -393,6 +399,11 @@ def test_a_sensing_step_is_a_palette_condition_that_ticks() -> None:
         (CONDITION, "Check", (("object", "lid"), ("state", "the lid is closed"))),
     ]
     assert {r.step: r.way for r in res.steps}["Make sure the lid is closed"] == "primitive"
+    fish = sensing_condition(ground_step("Check that the fish swim normally"), default_palette())
+    assert fish is not None and fish.ports == (
+        ("object", "fish"),
+        ("state", "the fish swim normally"),
+    )
     # A failed check stops the procedure, as on the robot; with the checks passing it completes.
     failed = ticking.tick(res.tree, engine="btcpp", palette=default_palette())
     assert failed.status == "FAILURE"

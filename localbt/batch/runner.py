@@ -316,7 +316,14 @@ def _run_one(
                 pass  # a folder we cannot read back is redone
         outdir.check_replaceable(job_dir)  # before the work, not after
         generator = generator_for(model)
-        result = generator.generate(job.task, **merged)
+        try:
+            result = generator.generate(job.task, **merged)
+        finally:
+            # The job's calls are in its result: the generator's own record of them would grow
+            # with every job of a long batch (measured: scripts/bench_memory.py).
+            forget = getattr(generator, "forget_calls", None)
+            if forget is not None:
+                forget()
         write_job(out, job, result, print_)
     except LocalBTError as exc:
         return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: {exc}")

@@ -37,7 +37,7 @@ from localbt.generation.fragment import decode_phases
 from localbt.generation.grammar import MAX_PHRASE_CHARS, GrammarSpec
 from localbt.generation.prompts import expansion_target, verb_restricted_target
 from localbt.llm.base import Decoder
-from localbt.text import normalize_step
+from localbt.text import imperative_verbs, normalize_step
 from localbt.tree import Node, TaskTree, action, sequence
 
 STRATEGIES: tuple[str, ...] = ("recursive", "verbs", "none")
@@ -111,9 +111,13 @@ def own_phrases(step: str) -> tuple[str, ...]:
     except UsageError:
         return ()
     out: list[str] = []
+    text = f" {step.lower()} "
     for role in ("object", "target", "tool"):
         words = [w for w in args[role].replace(",", " ").split() if w.isascii() and w.isalnum()]
         phrase = " ".join(words)
+        if role == "target" and words and words[0].lower() in imperative_verbs() \
+                and f" to {phrase.lower()} " in text:
+            continue  # "... to test them": a purpose, not a place ("to the test bench" is one)
         if phrase and phrase != "robot" and len(phrase) <= MAX_PHRASE_CHARS and phrase not in out:
             out.append(phrase)
     return tuple(out)

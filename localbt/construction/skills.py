@@ -275,13 +275,19 @@ def sensing_condition(g: GroundedStep, palette: Palette) -> Node | None:
     if verb is None:
         return None
     words = words[len(verb.split()) :]
-    if words and words[0].lower() in _CLAUSE_OPENERS:
+    opened = bool(words) and words[0].lower() in _CLAUSE_OPENERS
+    if opened:
         words = words[1:]
     state = " ".join(words)
     if not state:
         return None
     subject = _words_until(words, _CLAUSE_VERBS)
-    obj = noun_phrase(subject) if subject != state else step_args(g)["object"]
+    if subject != state:
+        obj = noun_phrase(subject)
+    elif opened:  # "that the fish swim normally": no verb we know; its first noun is the subject
+        obj = next((w for w in words if w.lower() not in ARTICLES), "")
+    else:  # "Check the oil level": what is checked is the step's object
+        obj = step_args(g)["object"]
     args = {**step_args(g), "object": obj or "robot", "state": state}
     node = Node(CONDITION, g.text)
     chosen = [c for c in palette.conditions if {w.lower() for w in words} & set(c.verbs)]
