@@ -230,23 +230,23 @@ def test_conditions_bind_to_palette_conditions() -> None:
     assert other.id == "Check" and dict(other.ports) == {"object": "screws", "state": "stable"}
 
 
+def _construct_one_phase(task: str, steps: list[str]):  # type: ignore[no-untyped-def]
+    """The default construction of a one-phase fragment, with a decoder that has no answer."""
+    dec = FakeDecoder([])
+    res = construct(TaskTree(task, three_layer(task, [steps])), source=SOURCE, decoder=dec)
+    return res, dec
+
+
 @pytest.mark.encoder
 def test_construction_decomposes_without_calling_the_decoder() -> None:
-    dec = FakeDecoder([])
-    fragment = TaskTree(
+    res, dec = _construct_one_phase(
         "Desktop assembly",
-        three_layer(
-            "Desktop assembly",
-            [
-                [
-                    "Pick up the CPU fan",
-                    "Attach the CPU fan to the motherboard",
-                    "Move robot arm to desired location",
-                ]
-            ],
-        ),
+        [
+            "Pick up the CPU fan",
+            "Attach the CPU fan to the motherboard",
+            "Move robot arm to desired location",
+        ],
     )
-    res = construct(fragment, source=SOURCE, decoder=dec)
     assert dec.calls == []
     ways = {r.step: r.way for r in res.steps}
     assert ways["Attach the CPU fan to the motherboard"] == "decomposed"
@@ -376,22 +376,16 @@ def test_port_defaults_load_and_are_checked(tmp_path: Path) -> None:
         load_palette(f)
 
 
+@pytest.mark.encoder
 def test_a_sensing_step_is_a_palette_condition_that_ticks() -> None:
-    dec = FakeDecoder([])
-    fragment = TaskTree(
+    res, dec = _construct_one_phase(
         "Boil water",
-        three_layer(
-            "Boil water",
-            [
-                [
-                    "Pick up the kettle",
-                    "Check that the kettle is unplugged and cool",
-                    "Make sure the lid is closed",
-                ]
-            ],
-        ),
+        [
+            "Pick up the kettle",
+            "Check that the kettle is unplugged and cool",
+            "Make sure the lid is closed",
+        ],
     )
-    res = construct(fragment, source=SOURCE, decoder=dec)
     assert dec.calls == []
     checks = res.tree.root.children[0].children[1:]
     assert [(n.type, n.skill, n.ports) for n in checks] == [

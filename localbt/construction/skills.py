@@ -243,13 +243,20 @@ def bind_condition(text: str, g: GroundedStep, palette: Palette) -> Node:
     args["state"] = body
     if not args["object"]:
         args["object"] = args["target"] or "robot"
+    return _as_palette_condition(node, words, args, palette) or node
+
+
+def _as_palette_condition(
+    node: Node, words: set[str], args: dict[str, str], palette: Palette
+) -> Node | None:
+    """``node`` bound to the palette Condition one of ``words`` selects (else the default one)
+    whose ports ``args`` fill; None when there is none."""
     conds = palette.conditions
-    chosen = [c for c in conds if words & set(c.verbs)] + [c for c in conds if c.default]
-    for skill in chosen:
+    for skill in [c for c in conds if words & set(c.verbs)] + [c for c in conds if c.default]:
         ports = fill(skill, args)
         if ports is not None:
             return bound(node, skill, ports)
-    return node
+    return None
 
 
 #: Verbs of a step that only senses: "Check that the eggs are set" is a Condition, not an Action.
@@ -289,13 +296,7 @@ def sensing_condition(g: GroundedStep, palette: Palette) -> Node | None:
     else:  # "Check the oil level": what is checked is the step's object
         obj = step_args(g)["object"]
     args = {**step_args(g), "object": obj or "robot", "state": state}
-    node = Node(CONDITION, g.text)
-    chosen = [c for c in palette.conditions if {w.lower() for w in words} & set(c.verbs)]
-    for skill in chosen + [c for c in palette.conditions if c.default]:
-        ports = fill(skill, args)
-        if ports is not None:
-            return bound(node, skill, ports)
-    return None
+    return _as_palette_condition(Node(CONDITION, g.text), {w.lower() for w in words}, args, palette)
 
 
 def unbound_steps(root: Node, palette: Palette) -> list[str]:

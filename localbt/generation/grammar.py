@@ -22,6 +22,7 @@ mid-structure.
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from localbt.errors import UsageError
@@ -244,10 +245,13 @@ class _Rules:
         return name
 
 
-def _verb_rule(spec: GrammarSpec) -> str:
-    if spec.verbs is None:
-        return f"verb ::= [A-Z] [a-z]{{1,{spec.max_word_chars - 1}}}"
-    return "verb ::= " + " | ".join(_lit(capitalized(v)) for v in spec.verbs)
+def _verb_rule(spec: GrammarSpec, verbs: Sequence[str] | None = None, name: str = "verb") -> str:
+    """``name ::=`` one of ``verbs`` (default: the spec's whitelist), capitalized; any
+    capitalized word when there is no whitelist."""
+    verbs = spec.verbs if verbs is None else verbs
+    if verbs is None:
+        return f"{name} ::= [A-Z] [a-z]{{1,{spec.max_word_chars - 1}}}"
+    return f"{name} ::= " + " | ".join(_lit(capitalized(v)) for v in verbs)
 
 
 def _phrase_rules(spec: GrammarSpec) -> list[str]:
@@ -262,11 +266,10 @@ def _phrase_rules(spec: GrammarSpec) -> list[str]:
     rules: list[str] = []
     if single is None or single:
         alts.append(f"verb {the} ({' | '.join(f'np{i}' for i in range(n))})")
-        rules.append(_verb_rule(spec) if single is None else
-                     "verb ::= " + " | ".join(_lit(capitalized(v)) for v in single))
+        rules.append(_verb_rule(spec, single))
     if paired:
         alts.append(f"pverb {the} ({' | '.join(f'pair{i}' for i in range(n))})")
-        rules.append("pverb ::= " + " | ".join(_lit(capitalized(v)) for v in paired))
+        rules.append(_verb_rule(spec, paired, "pverb"))
     rules.insert(0, "text ::= " + " | ".join(alts))
     if n > 1:
         rules.append("prep ::= " + " | ".join(_lit(p) for p in PHRASE_PREPOSITIONS))
