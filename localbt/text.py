@@ -198,18 +198,19 @@ def task_key(core: str) -> tuple[str, ...]:
     too); a task ending with a noun of work (``verb_of_noun``) has that verb moved to the front
     when it does not start with a verb, or starts with one but reads as a noun phrase: no
     article, and a noun of work ending in -ing/-ion/-ment ("Plant watering", "Light bulb
-    replacement")."""
+    replacement"). After the first word the words are sorted and "of" dropped, so that "Prepare
+    a bottle of baby formula" is "Prepare a baby formula bottle"."""
     words = tuple(_ES_PLURAL.sub(r"\1", w) for w in normalize_step(core))
     if len(words) < 2:
         return words
     verb = verb_of_noun(words[-1])
-    if verb is None:
-        return words
-    if words[0] in imperative_verbs():
+    if verb is not None and words[0] in imperative_verbs():
         has_article = any(w in ARTICLES for w in _WORD.findall(core.lower()))
         if has_article or not words[-1].endswith(("ing", "ion", "ment")):
-            return words
-    return (*verb.split(), *words[:-1])
+            verb = None
+    if verb is not None:
+        words = (*verb.split(), *words[:-1])
+    return (words[0], *sorted(w for w in words[1:] if w != "of"))
 
 
 def subject_words(task: str) -> frozenset[str]:
@@ -225,6 +226,17 @@ def subject_words(task: str) -> frozenset[str]:
         and w not in verbs
         and not w.isdigit()
     )
+
+
+def finished_words(text: str) -> str:
+    """The part of an unfinished ``text`` that later characters cannot change word by word: up
+    to the end of its last word that something other than a letter or digit follows ("Attach
+    the legs to the b" -> "Attach the legs to the"; "Attach" -> "")."""
+    lowered = text.lower()
+    if len(lowered) != len(text):  # a character whose lowercase is longer ("İ")
+        text = lowered
+    ends = [m.end() for m in _WORD.finditer(lowered) if m.end() < len(lowered)]
+    return text[: ends[-1]] if ends else ""
 
 
 def step_words(step: str) -> frozenset[str]:

@@ -16,6 +16,7 @@ their own prompt-prefix reuse (llama-cpp-python's for the plain calls, localbt's
 
     .venv/bin/python scripts/bench_effective.py               # the 30 evaluation targets
     .venv/bin/python scripts/bench_effective.py --limit 10
+    .venv/bin/python scripts/bench_effective.py --set guard_retries=0   # settings as localbt eval --set
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from typing import Any
 
 from localbt.config import REPO_DIR
 from localbt.evaluation.tasks import read_tasks
+from localbt.generation.fragment import settings_from_pairs
 from localbt.pipeline import Pipeline
 
 #: Context of the plain Llama: room for the longest Phase-Step prompt and answer.
@@ -63,13 +65,21 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", default=str(REPO_DIR / "localbt" / "data" / "eval_tasks.txt"))
     ap.add_argument("--limit", type=int, default=None)
+    ap.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a generation setting, as `localbt eval --set` takes it (repeatable)",
+    )
     args = ap.parse_args(argv)
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
-    pipe = Pipeline()
+    pipe = Pipeline(settings=settings_from_pairs(args.settings))
     decoder = pipe.decoder
     llama = plain_llama(decoder)
     kept = pipe_seconds = plain_tokens = plain_seconds = 0.0
-    refused = calls = 0
+    refused = refused_tokens = calls = 0
     per_call_ratio: list[float] = []
     for target in read_tasks(args.tasks)[: args.limit]:
         result = pipe.generate(target.task)
@@ -83,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
             plain_tokens += made
             plain_seconds += seconds
             refused += len(call.refused)
+            refused_tokens += call.refused_tokens
             calls += 1
             job_kept += call.completion_tokens
             job_pipe += call.seconds
@@ -103,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     print(
         f"model {decoder.model_id}, {decoder.threads} threads; {calls} calls, {kept:.0f} kept "
-        f"tokens, {refused} refused steps"
+        f"tokens, {refused} refused steps ({refused_tokens} tokens decoded for them)"
     )
     print(f"pipeline: {kept:.0f} tokens in {pipe_seconds:.1f} s = {effective:.1f} tokens/s")
     print(

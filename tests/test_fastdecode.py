@@ -139,6 +139,9 @@ class _Refuse:
         self.seen.append(line)
         return line.split(". ", 1)[-1].rstrip(";.") in self.steps
 
+    def refuse_early(self, text: str) -> bool:
+        return False
+
 
 def _guarded(llama: Any, tokens: list[int], grammar: str, guard: Any) -> tuple[str, dict[str, int]]:
     from localbt.llm.fastdecode import greedy_decode
@@ -193,3 +196,32 @@ def test_refusals_are_bounded_per_step(packaged_decoder, kb) -> None:  # type: i
     text, stats = _guarded(llama, tokens, grammar, Everything(retries=2))
     assert text.count("Step ") == 2  # the answer still finishes
     assert stats["refused"] == 4  # two refusals at each of the two steps
+
+
+def test_sending_a_line_back_early_changes_no_answer_and_saves_tokens(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
+    """``refuse_early`` only fires when the finished line would be refused anyway: the answer is
+    the same token for token, with fewer tokens decoded for the refused lines."""
+    from localbt.generation.fragment import GenerationSettings, step_guard
+
+    class Late:
+        """The same guard, asked only about finished lines."""
+
+        def __init__(self, guard: Any) -> None:
+            self.guard, self.retries = guard, guard.retries
+            self.checkpoint, self.refuse = guard.checkpoint, guard.refuse
+
+        def refuse_early(self, text: str) -> bool:
+            return False
+
+    llama = packaged_decoder._llama
+    source = kb.get("wheel-assembly")
+    grammar = build_gbnf(GrammarSpec.exact(3, (3, 3), max_step_words=8))
+    tokens = _prompt_tokens(packaged_decoder, phase_step_prompt(source, "Bicycle repair"))
+    late = Late(step_guard(source, "Bicycle repair", GenerationSettings()))
+    early = step_guard(source, "Bicycle repair", GenerationSettings())
+    text_late, stats_late = _guarded(llama, tokens, grammar, late)
+    text_early, stats_early = _guarded(llama, tokens, grammar, early)
+    assert text_early == text_late
+    assert stats_early["refused"] == stats_late["refused"] > 0
+    assert any(" ... (" in r for r in early.refused)  # some line went back before its end
+    assert stats_early["discarded"] < stats_late["discarded"]

@@ -86,3 +86,58 @@ def test_paraphrased_repeats_are_refused() -> None:
     assert g is not None
     assert g.reason("Screw the legs to the birdhouse", ["Attach the legs to the birdhouse"])
     assert g.reason("Place the roof on the birdhouse", ["Pick the roof"]) is None
+
+
+def test_finished_words_stop_where_a_later_character_could_still_change_a_word() -> None:
+    from localbt.text import finished_words
+
+    assert finished_words("Attach the legs to the b") == "Attach the legs to the"
+    assert finished_words("Attach the legs ") == "Attach the legs"
+    assert finished_words("Attach") == ""
+    assert finished_words("") == ""
+
+
+def test_a_line_is_sent_back_early_only_when_its_end_cannot_save_it() -> None:
+    g = step_guard(WHEEL, "Birdhouse assembly", GenerationSettings())
+    assert g is not None
+    done = "Phase 1.\nStep 1. Attach the legs;\nStep 2. "
+    # The verb and object of an earlier step without a place, the object closed by "to".
+    assert g.refuse_early(done + "Attach the legs to the ")
+    assert g.refused == ["Attach the legs to the ... (repeats an earlier step)"]
+    # ... and every full line with that beginning is refused by ``refuse`` too.
+    assert g.refuse(done + "Attach the legs to the roof;\n")
+    # Not yet certain: the object may go on ("legs" -> "legs of the stand" is the same object,
+    # but "leg rest" is not), and an earlier step with a place may differ in its place.
+    assert not g.refuse_early(done + "Attach the legs ")
+    assert not g.refuse_early(done + "Attach the leg")
+    placed = "Phase 1.\nStep 1. Attach the legs to the base;\nStep 2. "
+    assert not g.refuse_early(placed + "Attach the legs to the ")
+    # A word of the source's subject is certain as soon as it is finished.
+    assert not g.refuse_early(done + "Pick the wheel")
+    assert g.refuse_early(done + "Pick the wheel ")
+    assert g.refused[-1] == "Pick the wheel ... (names the source task's subject)"
+    # Phase lines and the lines before a step's text are never refused.
+    assert not g.refuse_early("Phase 1.\nStep 1. Attach the legs;\nPhase 2")
+
+
+def test_refusals_are_bounded_per_answer() -> None:
+    g = StepGuard(answer_retries=2)
+    text = "Phase 1.\nStep 1. Insert the screws;\nStep 2. Insert screws;\n"
+    assert g.refuse(text) and g.refuse(text)
+    assert not g.refuse(text) and not g.refuse_early(text + "Step 3. Insert the screws into ")
+    assert len(g.refused) == 2
+
+
+def test_settings_from_key_value_pairs() -> None:
+    import pytest
+
+    from localbt.errors import UsageError
+    from localbt.generation.fragment import settings_from_pairs
+
+    assert settings_from_pairs([]) is None
+    s = settings_from_pairs(["guard_retries=2", "guard-answer-retries=none", "steps=3,3"])
+    assert s is not None and s.guard_retries == 2 and s.guard_answer_retries is None
+    assert s.steps == (3, 3)
+    assert settings_from_pairs(["guard_answer_retries=8"]).guard_answer_retries == 8  # type: ignore[union-attr]
+    with pytest.raises(UsageError, match="unknown setting"):
+        settings_from_pairs(["no_such=1"])

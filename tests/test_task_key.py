@@ -21,6 +21,7 @@ from localbt.text import task_key, verb_of_noun
         ("Tent setup", "Set up a tent"),
         ("Trash removal", "Remove the trash"),
         ("Tire change", "Change the tires"),
+        ("Prepare a bottle of baby formula", "Prepare a baby formula bottle"),
     ],
 )
 def test_the_same_task_phrased_two_ways(a: str, b: str) -> None:

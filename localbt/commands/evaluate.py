@@ -4,60 +4,17 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import fields, replace
 from pathlib import Path
 
 import click
 
-from localbt.errors import UsageError
 from localbt.evaluation.concepts import concept_targets, read_concepts
 from localbt.evaluation.report import markdown, write_outputs
 from localbt.evaluation.results import TreeResult
 from localbt.evaluation.runner import Context, run_eval
 from localbt.evaluation.tasks import parse_prompts, read_tasks, spread
-from localbt.generation.fragment import GenerationSettings
+from localbt.generation.fragment import settings_from_pairs
 from localbt.llm import presets
-
-
-def _parse_setting(raw: str) -> tuple[str, object]:
-    key, sep, value = raw.partition("=")
-    key = key.strip().replace("-", "_")
-    if not sep or not key:
-        raise UsageError(f"--set {raw!r}: expected KEY=VALUE (e.g. frequency_penalty=0.5)")
-    text = value.strip()
-    if "," in text or ".." in text:
-        parts = [p for p in text.replace("..", ",").split(",") if p.strip()]
-        try:
-            return key, tuple(int(p) for p in parts)
-        except ValueError:
-            raise UsageError(f"--set {raw!r}: a range is two whole numbers, e.g. 3,3") from None
-    low = text.lower()
-    if low in {"true", "false"}:
-        return key, low == "true"
-    try:
-        return key, int(text)
-    except ValueError:
-        pass
-    try:
-        return key, float(text)
-    except ValueError:
-        raise UsageError(f"--set {raw!r}: {text!r} is not a number or true/false") from None
-
-
-def _settings(pairs: tuple[str, ...]) -> object | None:
-    if not pairs:
-        return None
-
-
-    base = GenerationSettings()
-    known = {f.name for f in fields(base)}
-    changes = {}
-    for raw in pairs:
-        key, value = _parse_setting(raw)
-        if key not in known:
-            raise UsageError(f"--set {key}: unknown setting; known: {', '.join(sorted(known))}")
-        changes[key] = value
-    return replace(base, **changes)
 
 
 @click.command("eval")
@@ -111,7 +68,7 @@ def eval_cmd(
         tasks = spread(tasks, sample)
     prompt_names = parse_prompts(prompts)
     names = [m.strip() for m in models.split(",") if m.strip()] if models else [None]
-    ctx = Context(settings=_settings(settings), holdout=holdout,
+    ctx = Context(settings=settings_from_pairs(settings), holdout=holdout,
                   concepts={ref.task.lower(): ref.concepts for ref in references})
     decoders = [presets.load_decoder(name, threads=threads) for name in names]
 

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from localbt.encoder import get_encoder
-from localbt.errors import DecodeError
+from localbt.errors import DecodeError, UsageError
 from localbt.generation import grammar as gmod
 from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
 from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt, source_phases
@@ -72,6 +73,8 @@ class GenerationSettings:
     refuse_off_target: bool = False
     #: Refusals at one step before the step is kept anyway.
     guard_retries: int = 6
+    #: Refusals in one answer before every later step is kept (None: only ``guard_retries``).
+    guard_answer_retries: int | None = None
 
     def sampling(self) -> Sampling:
         return Sampling(
@@ -79,6 +82,51 @@ class GenerationSettings:
             presence_penalty=self.presence_penalty,
             repeat_penalty=self.repeat_penalty,
         )
+
+
+def _setting_value(raw: str) -> tuple[str, object]:
+    """``"KEY=VALUE"`` -> (key, value): whole numbers, decimals, true/false, none, ranges
+    ``3,3`` or ``2..4``."""
+    key, sep, value = raw.partition("=")
+    key = key.strip().replace("-", "_")
+    if not sep or not key:
+        raise UsageError(f"--set {raw!r}: expected KEY=VALUE (e.g. frequency_penalty=0.5)")
+    text = value.strip()
+    if "," in text or ".." in text:
+        parts = [p for p in text.replace("..", ",").split(",") if p.strip()]
+        try:
+            return key, tuple(int(p) for p in parts)
+        except ValueError:
+            raise UsageError(f"--set {raw!r}: a range is two whole numbers, e.g. 3,3") from None
+    low = text.lower()
+    if low in {"true", "false"}:
+        return key, low == "true"
+    if low == "none":
+        return key, None
+    try:
+        return key, int(text)
+    except ValueError:
+        pass
+    try:
+        return key, float(text)
+    except ValueError:
+        raise UsageError(f"--set {raw!r}: {text!r} is not a number, true/false or none") from None
+
+
+def settings_from_pairs(pairs: Sequence[str]) -> GenerationSettings | None:
+    """The default ``GenerationSettings`` changed by ``KEY=VALUE`` texts (``localbt eval --set``,
+    the benchmark scripts); None when there are none. An unknown key is a ``UsageError``."""
+    if not pairs:
+        return None
+    base = GenerationSettings()
+    known = {f.name for f in fields(base)}
+    changes = {}
+    for raw in pairs:
+        key, value = _setting_value(raw)
+        if key not in known:
+            raise UsageError(f"--set {key}: unknown setting; known: {', '.join(sorted(known))}")
+        changes[key] = value
+    return replace(base, **changes)
 
 
 @dataclass(frozen=True)
@@ -205,6 +253,7 @@ def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> S
     return StepGuard(
         source_steps=steps,
         retries=settings.guard_retries,
+        answer_retries=settings.guard_answer_retries,
         off_target=judge,
         foreign_words=foreign,
         check_repeats=settings.refuse_repeats,

@@ -8,6 +8,14 @@ the model back to the start of that step, forbids the first token it chose there
 again, so the greedy answer continues with the next-best way to start the step. Everything stays
 deterministic (the same refusals happen in the same places on every run).
 
+A refused line costs the tokens decoded for it, so the guard also looks at the unfinished line
+(``refuse_early``): once the words written so far make the refusal certain, whatever the rest of
+the line says ("Attach the legs to ..." after "Attach the legs"; a word of the source's subject),
+the line goes back at once. That changes no answer (the same first token is banned at the same
+place), only the tokens spent on it (4 % of them on the held-out tasks: docs/benchmarks.md).
+``answer_retries`` bounds the refusals of one answer, for when time counts more than content:
+the refusals are where a looping model's better steps come from (fewer of them cost coverage).
+
 The decoder side (``localbt.llm.fastdecode``, going back with ``localbt.llm.rollback``) knows
 nothing of Phase-Step: it asks the guard where a step begins (``checkpoint``) and whether a
 finished line may stay (``refuse``). Steps are compared with ``localbt.text``'s rules only.
@@ -21,12 +29,21 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from localbt.encoder import Encoder
-from localbt.text import COPY_THRESHOLD, near_repeat, step_similarity, step_words
+from localbt.text import (
+    COPY_THRESHOLD,
+    finished_words,
+    near_repeat,
+    step_parts,
+    step_similarity,
+    step_words,
+)
 
 #: Where a step's text begins: right after the grammar's "Step N." (the space before the first
 #: word is usually part of the word's token).
 _CHECKPOINT_RE = re.compile(r"(?:^|\n)Step \d+\. ?$")
 _STEP_LINE_RE = re.compile(r"^Step \d+\. (?P<text>.+?)[;.]$")
+#: The step line being written: the answer's last line, not finished yet.
+_OPEN_STEP_RE = re.compile(r"(?:^|\n)Step \d+\. (?P<text>[^\n]*)$")
 
 
 @dataclass
@@ -34,11 +51,13 @@ class StepGuard:
     """Refuses a just-finished step that repeats an earlier step of the same answer, copies a
     step of ``source_steps``, or (with ``off_target``) is closer to the source task than to the
     target. ``retries`` bounds the refusals at one step: after that the step is kept (the
-    answer must still finish), and ``drop_repeated_steps`` deals with it afterwards."""
+    answer must still finish), and ``drop_repeated_steps`` deals with it afterwards;
+    ``answer_retries`` (None: no bound) bounds them over the whole answer."""
 
     source_steps: Sequence[str] = ()
     threshold: float = COPY_THRESHOLD
     retries: int = 3
+    answer_retries: int | None = None
     check_repeats: bool = True
     #: ``off_target(step) -> True`` when the step belongs to the source task, not the target.
     off_target: Callable[[str], bool] | None = None
@@ -55,14 +74,30 @@ class StepGuard:
         """``text`` ends with a newline; True when its last line is a step that must go."""
         lines = text.rstrip("\n").split("\n")
         m = _STEP_LINE_RE.match(lines[-1].strip())
-        if m is None:
+        if m is None or self._spent():
             return False
         step = m.group("text").strip()
-        earlier = [e.group("text").strip() for e in map(_STEP_LINE_RE.match, lines[:-1]) if e]
-        why = self.reason(step, earlier)
+        why = self.reason(step, _earlier_steps(lines[:-1]))
         if why:
             self.refused.append(f"{step} ({why})")
         return why is not None
+
+    def refuse_early(self, text: str) -> bool:
+        """``text`` ends inside a step line; True when the words it has finished already make
+        ``refuse`` certain to send the line back, whatever the rest of it says."""
+        m = _OPEN_STEP_RE.search(text)
+        if m is None or self._spent():
+            return False
+        written = finished_words(m.group("text"))
+        if not written:
+            return False
+        why = self.early_reason(written, _earlier_steps(text[: m.start()].split("\n")))
+        if why:
+            self.refused.append(f"{written} ... ({why})")
+        return why is not None
+
+    def _spent(self) -> bool:
+        return self.answer_retries is not None and len(self.refused) >= self.answer_retries
 
     def reason(self, step: str, earlier: Sequence[str]) -> str | None:
         """Why ``step`` is refused after ``earlier`` steps, or None when it may stay."""
@@ -77,6 +112,30 @@ class StepGuard:
         if self.off_target is not None and self.off_target(step):
             return "closer to the source task than to the target"
         return None
+
+    def early_reason(self, written: str, earlier: Sequence[str]) -> str | None:
+        """Why every step beginning with the finished words ``written`` is refused after
+        ``earlier`` steps, or None when the rest of the line may still save it. Certain are: a
+        word of the source's subject, and the verb and object of an earlier step that has no
+        place, the object closed by a preposition ("Attach the legs to" after "Attach the
+        legs": ``near_repeat``'s same verb on the same object, one of them without a place)."""
+        if self.foreign_words and not self.foreign_words.isdisjoint(step_words(written)):
+            return "names the source task's subject"
+        if not self.check_repeats:
+            return None
+        now = step_parts(written)
+        if not (now.object and now.complement):
+            return None
+        for step in earlier:
+            then = step_parts(step)
+            if then.verb == now.verb and then.object == now.object and not then.complement:
+                return "repeats an earlier step"
+        return None
+
+
+def _earlier_steps(lines: Sequence[str]) -> list[str]:
+    """The step texts of the finished ``lines`` of an answer."""
+    return [m.group("text").strip() for m in map(_STEP_LINE_RE.match, lines) if m]
 
 
 def affinity_judge(

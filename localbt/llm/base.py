@@ -65,6 +65,8 @@ class CallRecord:
     grammar: str | None = None
     #: Steps a ``LineGuard`` sent back during this call, each with the reason.
     refused: list[str] = field(default_factory=list)
+    #: Tokens decoded for the refused steps and thrown away (the time a refusal costs).
+    refused_tokens: int = 0
 
     def to_json(self) -> dict[str, Any]:
         """A JSON-ready dict; the grammar text itself is left out (its sha256 identifies it)."""
@@ -83,8 +85,9 @@ class LineGuard(Protocol):
 
     ``checkpoint(text)``: a line the guard may refuse begins here (the decoder keeps a
     checkpoint, ``localbt.llm.rollback``). ``refuse(text)``: ``text`` ends with a finished line;
-    True sends the decoder back to the last checkpoint to start that line differently. At most
-    ``retries`` refusals per checkpoint.
+    True sends the decoder back to the last checkpoint to start that line differently.
+    ``refuse_early(text)``: the same for the line ``text`` ends in, before it is finished (asked
+    after every token of the line). At most ``retries`` refusals per checkpoint.
     """
 
     retries: int
@@ -92,6 +95,8 @@ class LineGuard(Protocol):
     def checkpoint(self, text: str) -> bool: ...
 
     def refuse(self, text: str) -> bool: ...
+
+    def refuse_early(self, text: str) -> bool: ...
 
 
 @dataclass(frozen=True)
@@ -149,10 +154,11 @@ class Decoder(ABC):
         max_tokens: int,
         sampling: Sampling,
         refused: Sequence[str] = (),
+        refused_tokens: int = 0,
     ) -> Completion:
         """Append the call's ``CallRecord`` to ``calls`` and return ``completion``. ``prompt`` is
         the text the model saw, ``max_tokens`` the budget it had, ``sampling`` what it used,
-        ``refused`` the lines the guard sent back."""
+        ``refused`` the lines the guard sent back, ``refused_tokens`` the tokens spent on them."""
         record = CallRecord(
             purpose=request.purpose,
             prompt=prompt,
@@ -167,6 +173,7 @@ class Decoder(ABC):
             sampling=sampling.to_json(),
             grammar=request.grammar,
             refused=list(refused),
+            refused_tokens=refused_tokens,
         )
         self.calls.append(record)
         if self.on_call is not None:

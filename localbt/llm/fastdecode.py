@@ -161,14 +161,16 @@ def greedy_decode(
     "length"). ``grammar`` is GBNF text with a ``root`` rule, or None for free text.
     ``stats``, when given, receives counts: ``prompt_evaluated`` (prompt tokens actually
     evaluated; fewer than the prompt when a cached prefix was reused), ``sampled`` and
-    ``rejected`` (steps where the grammar refused the argmax and the next-best tokens were tried)
-    and ``refused`` (lines the ``guard`` sent back).
+    ``rejected`` (steps where the grammar refused the argmax and the next-best tokens were
+    tried), ``refused`` (lines the ``guard`` sent back) and ``discarded`` (the tokens decoded for
+    them).
 
     ``guard`` (optional) checks the answer line by line: at each point where
     ``guard.checkpoint(text)`` is true the decoder keeps a checkpoint (KV length, grammar and
-    penalty state); when ``guard.refuse(text)`` refuses a finished line, it returns to the last
-    checkpoint, forbids there the token it chose first last time, and decodes on. At most
-    ``guard.retries`` refusals per checkpoint: then the line stays.
+    penalty state); when ``guard.refuse(text)`` refuses a finished line, or
+    ``guard.refuse_early(text)`` the line being written, it returns to the last checkpoint,
+    forbids there the token it chose first last time, and decodes on. At most ``guard.retries``
+    refusals per checkpoint: then the line stays.
     """
     if not prompt_tokens:
         raise UsageError("empty prompt: nothing to continue")
@@ -194,7 +196,7 @@ def greedy_decode(
     try:
         pending = _reuse_prefix(internals, list(prompt_tokens))
         counts["prompt_evaluated"] = len(pending)
-        for key in ("sampled", "rejected", "refused"):
+        for key in ("sampled", "rejected", "refused", "discarded"):
             counts.setdefault(key, 0)
         while True:
             if pending:
@@ -218,13 +220,15 @@ def greedy_decode(
             if guard is None or answer.mid_character:
                 continue
             decoded = answer.text.decode("utf-8", errors="ignore")
-            if (
-                b"\n" in answer.piece
-                and rollback.can_retry(guard.retries)
-                and guard.refuse(decoded[: decoded.rindex("\n") + 1])
+            if rollback.can_retry(guard.retries) and (
+                guard.refuse(decoded[: decoded.rindex("\n") + 1])
+                if b"\n" in answer.piece
+                else guard.refuse_early(decoded)
             ):
                 counts["refused"] += 1
+                kept_before = len(answer.tokens)
                 pending, tokens, raw = rollback.rewind()
+                counts["discarded"] += kept_before - len(tokens)
                 answer.restore(tokens, raw)
             elif guard.checkpoint(decoded):
                 rollback.take(pending, answer.tokens, answer.raw)

@@ -199,7 +199,9 @@ class LlamaDecoder(Decoder):
         seconds = time.perf_counter() - start
         completion = Completion(text, len(tokens), n_out, seconds=seconds, finish_reason=finish)
         refused = getattr(request.guard, "refused", ())
-        return self._record(request, completion, text_in, budget, sampling, refused)
+        return self._record(
+            request, completion, text_in, budget, sampling, refused, stats.get("discarded", 0)
+        )
 
     def check_grammar(self, grammar: str) -> None:
         """Compile ``grammar`` against this model's vocabulary; ``DecodeError`` if llama.cpp
