@@ -23,6 +23,7 @@ from localbt.encoder import ENCODER_ID
 from localbt.errors import KBError, UsageError
 from localbt.generation.fragment import GenerationSettings, generate_fragment, reused_fragment
 from localbt.generation.grammar import MAX_PHASES
+from localbt.generation.neighbours import NEIGHBOURS
 from localbt.generation.selection import Candidate, best_of, same_task, same_task_first
 from localbt.kb.retrieve import get_retriever
 from localbt.kb.store import load_kb
@@ -263,24 +264,31 @@ class Pipeline:
             robot = robot.with_verbs(parse_verbs(verbs) if isinstance(verbs, str) else tuple(verbs))
         return robot
 
-    def _sources(self, spec: TaskSpec, source: str | None) -> list[tuple[TaskTree, float | None]]:
+    def _sources(
+        self, spec: TaskSpec, source: str | None
+    ) -> tuple[list[tuple[TaskTree, float | None]], list[TaskTree]]:
+        """The sources to prompt with (best first), and the procedures retrieved for the task
+        that the step guard asks about the source's words (``localbt.generation.neighbours``)."""
         kb = self._kb()
         if source is not None:
-            return [(kb.get(source), None)]
+            return [(kb.get(source), None)], []
 
-        depth = self.best_of + (HOLDOUT_MARGIN if self.holdout else 0)
+        depth = max(self.best_of, NEIGHBOURS) + (HOLDOUT_MARGIN if self.holdout else 0)
         began = time.monotonic()
         ranked = self._retriever().search(spec.core, depth, normalize=False)
-        if self._progress is not None:  # the first search loads the sentence encoder
-            trees = "tree" if len(ranked) == 1 else "trees"
-            self._progress(f"retrieved {len(ranked)} source {trees} ({time.monotonic() - began:.1f} s)")
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
+        if self.holdout:
+            found = [pair for pair in found if not same_task(pair[0].task, spec.text)]
+            if not found:
+                raise KBError(f"holdout: no KB entry other than {spec.text!r} in the top {depth}")
+        neighbours = [tree for tree, _ in found[:NEIGHBOURS]]
+        sources = found[: self.best_of]
+        if self._progress is not None:  # the first search loads the sentence encoder
+            trees = "tree" if len(sources) == 1 else "trees"
+            self._progress(f"retrieved {len(sources)} source {trees} ({time.monotonic() - began:.1f} s)")
         if not self.holdout:
-            return close_sources(same_task_first(found, spec.text))
-        others = [pair for pair in found if not same_task(pair[0].task, spec.text)]
-        if not others:
-            raise KBError(f"holdout: no KB entry other than {spec.text!r} in the top {depth}")
-        return close_sources(others[: self.best_of])
+            sources = same_task_first(sources, spec.text)
+        return close_sources(sources), neighbours
 
     def _best_fragment(
         self, spec: TaskSpec, source: str | None, phases: int | None
@@ -288,7 +296,7 @@ class Pipeline:
         """One fragment per source, the best kept. A candidate whose decode fails raises its
         ``DecodeError`` and so fails the task: the other candidates are not a silent fallback,
         so what is measured (``localbt eval``) is what a user gets."""
-        sources = self._sources(spec, source)
+        sources, neighbours = self._sources(spec, source)
         if source is None and self.reuse_same_task and same_task(sources[0][0].task, spec.text):
             # Retrieval found the task's own procedure (never under holdout): it is the answer.
             reused = reused_fragment(spec, sources[0][0], phases=phases, score=sources[0][1])
@@ -300,10 +308,19 @@ class Pipeline:
                     )
                 return reused, sources[0][0], []
         fragments = [
-            generate_fragment(spec, src, self.decoder, phases=phases, settings=self.settings, score=score)
+            generate_fragment(
+                spec,
+                src,
+                self.decoder,
+                phases=phases,
+                settings=self.settings,
+                score=score,
+                neighbours=neighbours,
+            )
             for src, score in sources
         ]
         if len(fragments) == 1:
+            self._note_adapted(spec, sources[0], source)
             return fragments[0], sources[0][0], []
 
         ranked = best_of(
@@ -317,4 +334,20 @@ class Pipeline:
         ]
         chosen = ranked.best.tree
         chosen = replace(chosen, extra={**chosen.extra, "candidates": candidates})
+        self._note_adapted(spec, sources[ranked.index], source)
         return chosen, sources[ranked.index][0], candidates
+
+    def _note_adapted(
+        self, spec: TaskSpec, chosen: tuple[TaskTree, float | None], named: str | None
+    ) -> None:
+        """Tell the user that the tree is another task's procedure adapted (retrieval found no
+        entry of the task): its content is what that procedure says, so it wants reading."""
+        tree, score = chosen
+        if self._progress is None or named is not None or same_task(tree.task, spec.text):
+            return
+        similarity = f", similarity {score:.2f}" if score is not None else ""
+        self._progress(
+            f"no procedure of this task in the knowledge base: adapted {tree.task!r} "
+            f"({tree.id}{similarity}); read the steps before use, or add the task's own "
+            "procedure (localbt kb add)"
+        )

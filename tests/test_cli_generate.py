@@ -102,10 +102,16 @@ def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureF
     captured = capsys.readouterr()
     lines = captured.err.splitlines()
     assert lines[0].startswith("localbt: model fake-model loaded (") and lines[0].endswith(" s)")
-    assert [line.split(" (")[0] for line in lines[1:]] == [
+    assert [line.split(" (")[0] for line in lines[1:4]] == [
         "localbt: retrieved 2 source trees", "localbt: LLM call 1: phase-step",
         "localbt: LLM call 2: phase-step"]
     assert lines[2].endswith(f"({fake.calls[0].completion_tokens} tokens, 0.0 s)")
+    # The chosen source is another task: the user is told what the tree was adapted from.
+    src = json.loads(captured.out)["source"]
+    assert lines[4:] == [
+        f"localbt: no procedure of this task in the knowledge base: adapted {src['task']!r} "
+        f"({src['id']}, similarity {src['score']:.2f}); read the steps before use, or add the "
+        "task's own procedure (localbt kb add)"]
     assert main([*args, "--quiet"]) == 0
     quiet = capsys.readouterr()
     assert quiet.err == "" and quiet.out == captured.out  # stdout is the same either way

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from importlib import resources
+
 import pytest
 
 from localbt.errors import FormatError
@@ -67,3 +69,12 @@ def test_shipped_reference_set() -> None:
     assert len(refs) >= 35
     assert all(r.concepts for r in refs)
     assert find_task(refs, " make a cup of TEA ") is not None
+
+
+def test_generalization_set_is_its_own_tasks() -> None:
+    """The generalization set parses and shares no task with the development set."""
+    general = read_concepts(str(resources.files("localbt").joinpath("data/concepts-general.tsv")))
+    assert len(general) == 30
+    assert all(r.concepts for r in general)
+    dev = {r.task.lower() for r in read_concepts()}
+    assert not dev & {r.task.lower() for r in general}

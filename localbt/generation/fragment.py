@@ -19,12 +19,13 @@ from localbt.encoder import get_encoder
 from localbt.errors import DecodeError, UsageError
 from localbt.generation import grammar as gmod
 from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
+from localbt.generation.neighbours import foreign_subject_words
 from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt, source_phases
 from localbt.generation.selection import same_task
 from localbt.generation.stepguard import StepGuard, affinity_judge
 from localbt.llm.base import FINISH_LENGTH, Completion, Decoder, Sampling
 from localbt.taskspec import TaskSpec, parse_task
-from localbt.text import ARTICLES, drop_plural_s, subject_words
+from localbt.text import ARTICLES, drop_plural_s
 from localbt.tree import ACTION, SourceRef, TaskTree, three_layer
 
 _PHASE_RE = re.compile(r"^Phase\s+(\d+)\s*[.:]?$")
@@ -65,6 +66,11 @@ class GenerationSettings:
     #: ... or that names the source task's own subject which the target lacks ("wheel" in a
     #: desktop assembly adapted from a wheel assembly).
     refuse_source_subject: bool = True
+    #: ... unless this many other retrieved procedures use the word in their steps without being
+    #: about it ("bag" when emptying the trash bins is adapted from replacing the trash bag:
+    #: ``localbt.generation.neighbours``). None (the default): every word of the source's
+    #: subject is refused; 2 cost held-out coverage (0.515 -> 0.490: docs/evaluation.md).
+    subject_votes: int | None = None
     #: ... or that copies a step of the source. Off by default: a close source's steps are
     #: welcome where they fit the target (a correct procedure copied is still correct).
     refuse_source_copies: bool = False
@@ -210,8 +216,10 @@ def decode_answer(
     *,
     purpose: str = "phase-step",
     settings: GenerationSettings | None = None,
+    neighbours: Sequence[TaskTree] = (),
 ) -> DecodedAnswer:
-    """Prompt, decode under the grammar of ``spec``, read back; raises ``DecodeError`` if empty."""
+    """Prompt, decode under the grammar of ``spec``, read back; raises ``DecodeError`` if empty.
+    ``neighbours``: the other procedures retrieved for the target (``step_guard``)."""
     settings = settings or GenerationSettings()
     prompt = build_prompt(decoder, source, target, settings)
     completion = decoder.complete(
@@ -220,7 +228,7 @@ def decode_answer(
         max_tokens=max_tokens(spec),
         purpose=purpose,
         sampling=settings.sampling(),
-        guard=(guard := step_guard(source, target, settings)),
+        guard=(guard := step_guard(source, target, settings, neighbours)),
     )
     phases, complete = read_answer(completion.text, source=f"{purpose} answer for {target!r}")
     truncated = completion.finish_reason == FINISH_LENGTH or not complete
@@ -234,13 +242,20 @@ def decode_answer(
     return DecodedAnswer(phases, truncated, completion, prompt, notes, refused)
 
 
-def step_guard(source: TaskTree, target: str, settings: GenerationSettings) -> StepGuard | None:
-    """The decode-time guard the settings ask for, or None when every refusal is off."""
+def step_guard(
+    source: TaskTree,
+    target: str,
+    settings: GenerationSettings,
+    neighbours: Sequence[TaskTree] = (),
+) -> StepGuard | None:
+    """The decode-time guard the settings ask for, or None when every refusal is off. The
+    ``neighbours`` (other procedures retrieved for the target) may vouch for words of the
+    source's subject (``localbt.generation.neighbours``)."""
     other_task = not same_task(source.task, target)
     copies = settings.refuse_source_copies and other_task
     off_target = settings.refuse_off_target and other_task
     foreign = (
-        subject_words(parse_task(source.task).core) - subject_words(target)
+        foreign_subject_words(source, target, neighbours, votes=settings.subject_votes)
         if settings.refuse_source_subject and other_task
         else frozenset()
     )
@@ -424,13 +439,21 @@ def generate_fragment(
     settings: GenerationSettings | None = None,
     score: float | None = None,
     purpose: str = "phase-step",
+    neighbours: Sequence[TaskTree] = (),
 ) -> TaskTree:
-    """A 3-layer tree for the task, prompted with ``source``."""
+    """A 3-layer tree for the task, prompted with ``source``; ``neighbours`` are the other
+    procedures retrieved for it (they vouch for words of the source's subject: ``step_guard``)."""
     task = parse_task(spec_or_task) if isinstance(spec_or_task, str) else spec_or_task
     settings = settings or GenerationSettings()
     gspec = spec_for(task, source, settings, phases=phases)
     answer = decode_answer(
-        decoder, source, target_text(task, phases), gspec, purpose=purpose, settings=settings
+        decoder,
+        source,
+        target_text(task, phases),
+        gspec,
+        purpose=purpose,
+        settings=settings,
+        neighbours=neighbours,
     )
     phases_out = answer.phases
     dropped = 0
