@@ -107,3 +107,11 @@ def test_the_guard_lets_vouched_words_through_when_asked_to() -> None:
     assert strict.refused == [
         "Lift the full bag out of the trash bin (names the source task's subject)"
     ]
+
+
+def test_an_imported_tree_with_a_long_summary_as_task_still_votes() -> None:
+    # Imported BehaviorTree.CPP trees may carry a summary longer than any one-line task.
+    summary = "Navigate to the kitchen and wait for the operator, " * 8
+    imported = _kb_tree("imported", summary.strip(), [["Lift the full bag", "Carry the bag"]])
+    assert vouched_words({"bag"}, TRASH_BAG, [imported, TRASH_CAN], votes=2) == {"bag"}
+    assert vouched_words({"kitchen"}, TRASH_BAG, [imported, TRASH_CAN], votes=1) == frozenset()

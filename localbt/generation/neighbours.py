@@ -24,6 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
+from localbt.errors import LocalBTError
 from localbt.generation.prompts import source_phases
 from localbt.taskspec import parse_task
 from localbt.text import step_words, subject_words
@@ -33,6 +34,15 @@ from localbt.tree import TaskTree
 DEFAULT_VOTES = 2
 #: How many retrieved procedures are asked (retrieval's order).
 NEIGHBOURS = 10
+
+
+def _task_subject(task: str) -> frozenset[str]:
+    """``subject_words`` of a task's core phrase; an imported tree's task that is no one-line
+    task (a long summary) is read as it is."""
+    try:
+        return subject_words(parse_task(task).core)
+    except LocalBTError:
+        return subject_words(task)
 
 
 def _procedure_words(tree: TaskTree) -> frozenset[str]:
@@ -52,7 +62,7 @@ def vouched_words(
     for tree in neighbours:
         if tree is source or (tree.id is not None and tree.id == source.id):
             continue
-        used = (wanted & _procedure_words(tree)) - subject_words(parse_task(tree.task).core)
+        used = (wanted & _procedure_words(tree)) - _task_subject(tree.task)
         for word in used:
             counts[word] += 1
     return frozenset(w for w, n in counts.items() if n >= votes)
