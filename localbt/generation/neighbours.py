@@ -24,9 +24,8 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 
-from localbt.errors import LocalBTError
 from localbt.generation.prompts import source_phases
-from localbt.taskspec import parse_task
+from localbt.kb.retrieve import retrieval_text
 from localbt.text import step_words, subject_words
 from localbt.tree import TaskTree
 
@@ -36,13 +35,10 @@ DEFAULT_VOTES = 2
 NEIGHBOURS = 10
 
 
-def _task_subject(task: str) -> frozenset[str]:
-    """``subject_words`` of a task's core phrase; an imported tree's task that is no one-line
-    task (a long summary) is read as it is."""
-    try:
-        return subject_words(parse_task(task).core)
-    except LocalBTError:
-        return subject_words(task)
+def _task_subject(tree: TaskTree) -> frozenset[str]:
+    """What the tree's task works on; an imported tree whose task is a long summary rather
+    than a one-line task is read as it is (``retrieval_text``)."""
+    return subject_words(retrieval_text(tree.task))
 
 
 def _procedure_words(tree: TaskTree) -> frozenset[str]:
@@ -62,7 +58,7 @@ def vouched_words(
     for tree in neighbours:
         if tree is source or (tree.id is not None and tree.id == source.id):
             continue
-        used = (wanted & _procedure_words(tree)) - _task_subject(tree.task)
+        used = (wanted & _procedure_words(tree)) - _task_subject(tree)
         for word in used:
             counts[word] += 1
     return frozenset(w for w, n in counts.items() if n >= votes)
@@ -77,7 +73,7 @@ def foreign_subject_words(
 ) -> frozenset[str]:
     """The words of the source task's subject that the target lacks and that the other
     retrieved procedures do not vouch for (``votes`` None: none are vouched for)."""
-    foreign = subject_words(parse_task(source.task).core) - subject_words(target)
+    foreign = _task_subject(source) - subject_words(target)
     if votes is None or not neighbours:
         return foreign
     return foreign - vouched_words(foreign, source, neighbours, votes=votes)
