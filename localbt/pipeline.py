@@ -170,6 +170,9 @@ class Pipeline:
 
             model["file"] = Path(path).name
             model["sha256"] = presets.file_sha256(Path(path))
+        adapter = getattr(self.decoder, "adapter", None)
+        if adapter is not None:  # only then, so that plain models' manifests keep their bytes
+            model["adapter"] = {"file": Path(adapter).name, "sha256": presets.file_sha256(Path(adapter))}
         described: dict[str, Any] = {
             "model": model,
             "threads": getattr(self.decoder, "threads", None),

@@ -50,6 +50,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "validate",
         "Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line.",
     ),
+    "train": (
+        "localbt.commands.train",
+        "train",
+        "Train a LoRA adapter of the model on the knowledge base's own procedures.",
+    ),
     "eval": (
         "localbt.commands.evaluate",
         "eval_cmd",

@@ -75,7 +75,10 @@ def run(
         try:
             found = presets.resolve(key, create=False)
             if found.sha256:
-                return {"name": found.name, "sha256": found.sha256}
+                identity = {"name": found.name, "sha256": found.sha256}
+                if found.adapter is not None:  # base plus a LoRA adapter: the adapter counts too
+                    identity["adapter_sha256"] = found.adapter_sha256 or presets.file_sha256(found.adapter)
+                return identity
             stat = found.path.stat()
         except (LocalBTError, OSError):
             return {"name": key}

@@ -74,13 +74,18 @@ class LlamaDecoder(Decoder):
         threads: int | None = None,
         sampling: Sampling | None = None,
         seed: int = config.SEED,
+        adapter: str | os.PathLike[str] | None = None,
     ) -> None:
         path = Path(model_path)
         if not path.is_file():
             raise ModelError(f"model file {path} does not exist")
+        if adapter is not None and not Path(adapter).is_file():
+            raise ModelError(f"LoRA adapter {adapter} does not exist")
         if prompt_style not in ("completion", "chat"):
             raise ModelError(f"prompt style {prompt_style!r} must be 'completion' or 'chat'")
         self.path = path
+        #: A GGUF LoRA adapter applied on top of the weights (``localbt train`` writes them).
+        self.adapter = Path(adapter) if adapter is not None else None
         self.model_id = model_id or path.stem
         self.prompt_style = prompt_style
         self.threads = threads if threads is not None else config.threads()
@@ -119,9 +124,13 @@ class LlamaDecoder(Decoder):
                     verbose=False,
                     logits_all=False,
                     use_mmap=True,
+                    lora_path=str(self.adapter) if self.adapter is not None else None,
                 )
         except (ValueError, RuntimeError, OSError) as exc:
-            raise ModelError(f"cannot load model {self.path}: not a usable GGUF ({exc})") from exc
+            what = f" with adapter {self.adapter}" if self.adapter is not None else ""
+            raise ModelError(
+                f"cannot load model {self.path}{what}: not a usable GGUF ({exc})"
+            ) from exc
         self._llama = llama
         _OPEN.add(self)
         self._n_ctx = llama.n_ctx()

@@ -30,6 +30,7 @@ from typing import Any
 from localbt import config
 from localbt.errors import ModelError
 from localbt.files import atomic_write_text
+from localbt.llm.adapter_file import read_metadata
 from localbt.llm.base import Decoder
 from localbt.llm.llama import LlamaDecoder
 
@@ -50,17 +51,26 @@ class Preset:
     package: str
     locate: dict[str, str]
     description: str = ""
+    #: A preset that is another preset plus a LoRA adapter names that preset here, and the
+    #: adapter's file (in the registry's folder, ``models/``) and sha256; the other fields
+    #: default to the base preset's.
+    base: str = ""
+    adapter: str = ""
+    adapter_sha256: str = ""
 
 
 @dataclass(frozen=True)
 class ModelFile:
-    """A resolved model: where its GGUF is and how to prompt it."""
+    """A resolved model: where its GGUF is and how to prompt it, and the LoRA adapter applied
+    on top of it, if any (``localbt train``)."""
 
     name: str
     path: Path
     prompting: str
     sha256: str | None  # expected digest (presets); None for users' own files
     preset: Preset | None = None
+    adapter: Path | None = None
+    adapter_sha256: str | None = None
 
 
 def registry_path() -> Path:
@@ -76,9 +86,19 @@ def _load_registry(path: Path) -> tuple[str, tuple[Preset, ...]]:
     except json.JSONDecodeError as exc:
         raise ModelError(f"{path}:{exc.lineno}:{exc.colno}: not valid JSON: {exc.msg}") from None
     try:
-        presets = tuple(Preset(**entry) for entry in data["models"])
+        raw = {str(entry["name"]): dict(entry) for entry in data["models"]}
+        for entry in raw.values():
+            if entry.get("base"):
+                base = raw.get(str(entry["base"]))
+                if base is None or base.get("base"):
+                    raise ModelError(
+                        f"{path}: preset {entry['name']!r} names base {entry['base']!r}, "
+                        "which is not a plain preset of the registry"
+                    )
+                entry.update({k: v for k, v in base.items() if k not in entry})
+        presets = tuple(Preset(**entry) for entry in raw.values())
         default = str(data["default"])
-    except (KeyError, TypeError) as exc:
+    except (KeyError, TypeError, AttributeError) as exc:
         raise ModelError(f"{path}: malformed model registry ({exc})") from None
     return default, presets
 
@@ -210,7 +230,8 @@ def file_sha256(path: Path, *, fresh: bool = False) -> str:
 
 
 def verify(model: ModelFile, *, fresh: bool = False) -> str:
-    """Check a model file against its expected sha256; returns the actual digest."""
+    """Check a model file (and its adapter) against the expected sha256; returns the model
+    file's actual digest."""
     if not model.path.is_file():
         raise ModelError(f"model {model.name}: file {model.path} does not exist")
     digest = file_sha256(model.path, fresh=fresh)
@@ -219,6 +240,15 @@ def verify(model: ModelFile, *, fresh: bool = False) -> str:
             f"model {model.name}: {model.path} is corrupt (sha256 {digest[:12]}..., expected "
             f"{model.sha256[:12]}...); run `localbt models prepare`"
         )
+    if model.adapter is not None:
+        if not model.adapter.is_file():
+            raise ModelError(f"model {model.name}: adapter {model.adapter} does not exist")
+        got = file_sha256(model.adapter, fresh=fresh)
+        if model.adapter_sha256 and got != model.adapter_sha256:
+            raise ModelError(
+                f"model {model.name}: adapter {model.adapter} is corrupt (sha256 {got[:12]}..., "
+                f"expected {model.adapter_sha256[:12]}...)"
+            )
     return digest
 
 
@@ -230,10 +260,57 @@ def guess_prompting(path: Path) -> str:
     return "chat" if _CHAT_NAME_RE.search(path.stem) else "completion"
 
 
+#: How a LoRA adapter's file name ends (``localbt train`` writes ``NAME.lora.gguf``).
+ADAPTER_SUFFIX = ".lora.gguf"
+
+
+def is_adapter_file(path: Path) -> bool:
+    return path.name.endswith(ADAPTER_SUFFIX)
+
+
 def user_models() -> list[Path]:
-    """GGUF files dropped into ``models/``, by name."""
+    """GGUF model files dropped into ``models/``, by name (adapters are listed apart)."""
     folder = config.models_dir()
-    return sorted(folder.glob("*.gguf")) if folder.is_dir() else []
+    if not folder.is_dir():
+        return []
+    return sorted(p for p in folder.glob("*.gguf") if not is_adapter_file(p))
+
+
+def user_adapters() -> list[Path]:
+    """LoRA adapters in ``models/`` (``NAME.lora.gguf`` answers to ``--model NAME``)."""
+    folder = config.models_dir()
+    return sorted(folder.glob("*" + ADAPTER_SUFFIX)) if folder.is_dir() else []
+
+
+def adapter_name(path: Path) -> str:
+    return path.name[: -len(ADAPTER_SUFFIX)] if is_adapter_file(path) else path.stem
+
+
+def _with_adapter(adapter: Path, name: str, *, create: bool) -> ModelFile:
+    """An adapter file on top of the base preset its metadata names."""
+    meta = read_metadata(adapter)
+    base_name = meta.get("base_model")
+    if not isinstance(base_name, str) or get_preset(base_name) is None:
+        raise ModelError(f"adapter {adapter} names no known base model ({base_name!r})")
+    base = resolve(base_name, create=create)
+    expected = meta.get("base_sha256")
+    if isinstance(expected, str) and base.sha256 and expected != base.sha256:
+        raise ModelError(
+            f"adapter {adapter} was trained on another {base_name} file (sha256 {expected[:12]}...)"
+        )
+    return ModelFile(name, base.path, base.prompting, base.sha256, base.preset, adapter.resolve())
+
+
+def _preset_adapter(preset: Preset) -> Path | None:
+    """A preset's adapter file: in the registry's folder (``$LOCALBT_MODELS``), else the
+    shipped one (a user's registry copy need not copy the shipped adapters beside it)."""
+    if not preset.adapter:
+        return None
+    local = config.models_dir() / preset.adapter
+    if local.is_file():
+        return local
+    shipped = config.shipped_dir(config.PRESETS_PACKAGE, "models") / preset.adapter
+    return shipped if shipped.is_file() else local
 
 
 def resolve(name_or_path: str | None = None, *, create: bool = True) -> ModelFile:
@@ -242,17 +319,27 @@ def resolve(name_or_path: str | None = None, *, create: bool = True) -> ModelFil
     assert name is not None
     preset = get_preset(name)
     if preset is not None:
+        adapter = _preset_adapter(preset)
         return ModelFile(preset.name, preset_path(preset, create=create), preset.prompting,
-                         preset.sha256, preset)
+                         preset.sha256, preset, adapter, preset.adapter_sha256 or None)
     path = Path(name).expanduser()
     if path.suffix.lower() == ".gguf" or os.sep in name or path.is_file():
         if not path.is_file():
             raise ModelError(f"model file {path} does not exist")
+        if is_adapter_file(path):
+            return _with_adapter(path, adapter_name(path), create=create)
         return ModelFile(path.stem, path.resolve(), guess_prompting(path), None)
     for candidate in user_models():
         if candidate.stem == name:
             return ModelFile(name, candidate.resolve(), guess_prompting(candidate), None)
-    known = ", ".join([p.name for p in presets()] + [p.stem for p in user_models()])
+    for candidate in user_adapters():
+        if adapter_name(candidate) == name:
+            return _with_adapter(candidate, name, create=create)
+    known = ", ".join(
+        [p.name for p in presets()]
+        + [p.stem for p in user_models()]
+        + [adapter_name(p) for p in user_adapters()]
+    )
     raise ModelError(f"unknown model {name!r}: not a preset or a GGUF file (known: {known})")
 
 
@@ -264,8 +351,10 @@ def _check_gguf_header(model: ModelFile) -> None:
 
 
 @functools.lru_cache(maxsize=8)
-def _load(path: str, name: str, prompting: str, threads: int) -> Decoder:
-    return LlamaDecoder(path, model_id=name, prompt_style=prompting, threads=threads)
+def _load(path: str, name: str, prompting: str, threads: int, adapter: str | None) -> Decoder:
+    return LlamaDecoder(
+        path, model_id=name, prompt_style=prompting, threads=threads, adapter=adapter
+    )
 
 
 def load_decoder(name_or_path: str | None = None, *, threads: int | None = None) -> Decoder:
@@ -276,7 +365,8 @@ def load_decoder(name_or_path: str | None = None, *, threads: int | None = None)
     n = threads if threads is not None else config.threads()
     if n < 1:
         raise ModelError(f"threads must be at least 1, got {n}")
-    return _load(str(model.path), model.name, model.prompting, n)
+    adapter = str(model.adapter) if model.adapter is not None else None
+    return _load(str(model.path), model.name, model.prompting, n, adapter)
 
 
 def prepare(*, fresh: bool = False) -> list[tuple[ModelFile, str]]:

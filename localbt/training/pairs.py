@@ -1,0 +1,155 @@
+"""Training pairs from a knowledge base: a neighbour's procedure in, the entry's own procedure out.
+
+Each pair is what the pipeline does for a task the KB does not hold: retrieval (with the task's
+own entry and its other phrasings left out, exactly as ``Pipeline(holdout=True)`` leaves them
+out) gives another task's procedure as the source of the Phase-Step prompt, and the answer the
+model should learn is the entry's own procedure. The prompt is built by the pipeline's own
+``phase_step_prompt``, never a copy, so training sees the bytes inference sends.
+
+The answer is written as the Phase-Step grammar would let the model write it (letters and
+digits, a capitalized verb first, at most ``max_step_words`` words of at most ``max_word_chars``
+characters): the model should learn text it is allowed to produce. A step the grammar cannot
+express even after that rewriting leaves its pair out, and the count is reported.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import asdict, dataclass
+
+from localbt.generation.fragment import GenerationSettings, target_text
+from localbt.generation.grammar import MAX_PHASES, MAX_STEPS
+from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
+from localbt.generation.selection import same_task
+from localbt.taskspec import TaskSpec, parse_task
+from localbt.tree import TaskTree
+
+_VERB_RE = re.compile(r"^[A-Z][a-z]+$")
+_WORD_RE = re.compile(r"^[A-Za-z0-9]+$")
+_DROP_RE = re.compile(r"[^A-Za-z0-9, ]")
+
+
+@dataclass(frozen=True)
+class TrainingPair:
+    """One example: ``prompt`` is continued by ``answer``; the loss is on ``answer`` only."""
+
+    target: str  # KB id of the entry whose procedure is the answer
+    source: str  # KB id of the neighbour whose procedure is in the prompt
+    rank: int  # the neighbour's place among the retrieved sources (0: first)
+    prompt: str
+    answer: str
+
+
+@dataclass(frozen=True)
+class PairSet:
+    """The pairs of one KB, and what was left out and why (for the run's manifest)."""
+
+    pairs: tuple[TrainingPair, ...]
+    held_out: dict[str, str]  # KB id -> evaluation task (never a target, never a source)
+    unreadable: tuple[str, ...]  # KB ids whose task is no task line
+    inexpressible: tuple[str, ...]  # KB ids with a step the grammar cannot write
+
+    def digest(self) -> str:
+        """sha256 over every pair's fields, in order: the training data's identity."""
+        h = hashlib.sha256()
+        for pair in self.pairs:
+            h.update(json.dumps(asdict(pair), sort_keys=True).encode("utf-8") + b"\n")
+        return h.hexdigest()
+
+
+def grammar_step(step: str, settings: GenerationSettings) -> str | None:
+    """``step`` as the Phase-Step grammar can write it, or None when it cannot.
+
+    Hyphens and slashes become spaces ("T-shirt" -> "T shirt"), other signs go ("dog's" ->
+    "dogs"), a comma stays only right after a word; the first word must be a capitalized verb.
+    """
+    text = step.strip().rstrip(" ;.").replace("-", " ").replace("/", " ")
+    text = _DROP_RE.sub("", text)
+    words = [w for w in text.replace(",", ", ").split() if w != ","]
+    words = [w for w in words if w.rstrip(",")]
+    if not words or len(words) > settings.max_step_words:
+        return None
+    words[-1] = words[-1].rstrip(",")
+    if not _VERB_RE.match(words[0].rstrip(",")) or len(words[0].rstrip(",")) > settings.max_word_chars:
+        return None
+    for w in words:
+        core = w.rstrip(",")
+        if not _WORD_RE.match(core) or len(core) > settings.max_word_chars:
+            return None
+    return " ".join(words)
+
+
+def grammar_answer(tree: TaskTree, settings: GenerationSettings) -> str | None:
+    """The tree's procedure as Phase-Step answer text, or None when a step cannot be written
+    or the shape exceeds the grammar's limits."""
+    phases = source_phases(tree.root)
+    if not phases or len(phases) > MAX_PHASES or any(len(p) > MAX_STEPS for p in phases):
+        return None
+    out: list[list[str]] = []
+    for steps in phases:
+        written = [grammar_step(s, settings) for s in steps]
+        if any(w is None for w in written):
+            return None
+        out.append([w for w in written if w is not None])
+    return render_phases(out)
+
+
+def _spec(task: str) -> TaskSpec | None:
+    try:
+        return parse_task(task)
+    except Exception:  # noqa: BLE001 - an imported summary that is no task line
+        return None
+
+
+def build_pairs(
+    entries: Sequence[TaskTree],
+    ranked: dict[str, Sequence[str]],
+    *,
+    held_out: dict[str, str],
+    sources_per_entry: int = 1,
+    settings: GenerationSettings | None = None,
+) -> PairSet:
+    """The pairs of ``entries``. ``ranked`` maps each entry id to the KB ids retrieval returns
+    for its task, best first (``rank_neighbours``); same-task entries and ``held_out`` ones are
+    skipped there, as the pipeline's holdout skips them."""
+    settings = settings or GenerationSettings()
+    by_id = {e.id: e for e in entries if e.id is not None}
+    pairs: list[TrainingPair] = []
+    unreadable: list[str] = []
+    inexpressible: list[str] = []
+    for entry in entries:
+        assert entry.id is not None
+        if entry.id in held_out:
+            continue
+        spec = _spec(entry.task)
+        if spec is None:
+            unreadable.append(entry.id)
+            continue
+        answer = grammar_answer(entry, settings)
+        if answer is None:
+            inexpressible.append(entry.id)
+            continue
+        sources: list[TaskTree] = []
+        for i in ranked.get(entry.id, ()):
+            if len(sources) == sources_per_entry:
+                break
+            if i in by_id and i not in held_out and not same_task(by_id[i].task, spec.text):
+                sources.append(by_id[i])
+        for rank, source in enumerate(sources):
+            assert source.id is not None
+            prompt = phase_step_prompt(source, target_text(spec, None))
+            pairs.append(TrainingPair(entry.id, source.id, rank, prompt, answer))
+    return PairSet(tuple(pairs), dict(held_out), tuple(unreadable), tuple(inexpressible))
+
+
+def rank_neighbours(
+    entries: Iterable[TaskTree], retriever: object, depth: int
+) -> dict[str, list[str]]:
+    """Entry id -> the ids retrieval ranks for the entry's task (the pipeline's query text,
+    ``TaskSpec.core``), best first, ``depth`` deep, in one batched encoder call."""
+    items = [(e.id, spec.core) for e in entries if e.id and (spec := _spec(e.task)) is not None]
+    results = retriever.search_many([q for _, q in items], depth, normalize=False)  # type: ignore[attr-defined]
+    return {entry_id: [i for i, _ in found] for (entry_id, _), found in zip(items, results)}

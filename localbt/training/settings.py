@@ -1,0 +1,71 @@
+"""The knobs of one training run; all of them go into the adapter's metadata and the manifest."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from localbt.errors import UsageError
+
+#: The projections LoRA adapts, by their transformers names (Gemma 3; Llama-like models too).
+DEFAULT_MODULES = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
+
+
+@dataclass(frozen=True)
+class TrainSettings:
+    """One training run. ``layers`` counts decoder layers from the top (None: all of them).
+
+    Why these defaults: rank 16 on every projection is the usual LoRA set-up for a small model;
+    a learning rate of 2e-4 with AdamW and linear decay converges within one pass over the
+    shipped KB's pairs; one pair per forward pass (no padding) keeps the arithmetic, and so the
+    adapter bytes, independent of how pairs would be batched.
+    """
+
+    rank: int = 16
+    alpha: float = 32.0
+    layers: int | None = None
+    modules: tuple[str, ...] = DEFAULT_MODULES
+    learning_rate: float = 2e-4
+    warmup_steps: int = 10
+    epochs: float = 1.0
+    #: Pairs whose gradients are summed into one optimizer step.
+    accumulation: int = 8
+    #: Retrieved neighbours (other tasks) that each prompt one pair of an entry: the pipeline
+    #: adapts its first ``best_of`` sources, so the model should learn from more than the first.
+    sources_per_entry: int = 1
+    #: At most this many pairs (the first after a seeded shuffle); None: every pair.
+    max_pairs: int | None = None
+    #: Pairs longer than this many tokens (prompt and answer) are left out.
+    max_tokens: int = 768
+    seed: int = 0
+    threads: int = 2
+    #: Optimizer steps between two checkpoints.
+    checkpoint_every: int = 10
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        checks = (
+            ("rank", self.rank >= 1),
+            ("alpha", self.alpha > 0),
+            ("layers", self.layers is None or self.layers >= 1),
+            ("learning_rate", self.learning_rate > 0),
+            ("warmup_steps", self.warmup_steps >= 0),
+            ("epochs", self.epochs > 0),
+            ("accumulation", self.accumulation >= 1),
+            ("sources_per_entry", self.sources_per_entry >= 1),
+            ("max_pairs", self.max_pairs is None or self.max_pairs >= 1),
+            ("max_tokens", self.max_tokens >= 16),
+            ("threads", self.threads >= 1),
+            ("checkpoint_every", self.checkpoint_every >= 1),
+        )
+        for name, ok in checks:
+            if not ok:
+                raise UsageError(f"training setting {name}={getattr(self, name)!r} is out of range")
+        if not self.modules:
+            raise UsageError("training setting modules is empty")
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready, in a fixed key order (it is hashed into the run's identity)."""
+        out = asdict(self)
+        out["modules"] = list(self.modules)
+        return out

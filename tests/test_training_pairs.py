@@ -1,0 +1,119 @@
+"""Training pairs: the pipeline's own prompt, grammar-writable answers, evaluation tasks held out."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from localbt.generation.fragment import GenerationSettings
+from localbt.generation.prompts import phase_step_prompt, render_phases
+from localbt.kb.store import load_kb
+from localbt.training.holdout import evaluation_tasks, extra_exclusions, held_out_ids, key_of
+from localbt.training.pairs import build_pairs, grammar_answer, grammar_step
+from localbt.training.settings import TrainSettings
+from localbt.training.trainer import pair_order
+from localbt.tree import TaskTree, three_layer
+
+#: The Phase-Step grammar's free step text (``localbt.generation.grammar``), as a regex.
+GRAMMAR_STEP = re.compile(r"^[A-Z][a-z]{1,15}(,? [A-Za-z0-9]{1,16}){0,11}$")
+
+
+def entry(entry_id: str, task: str, phases: list[list[str]]) -> TaskTree:
+    return TaskTree(task=task, root=three_layer(task, phases), id=entry_id, domain="test")
+
+
+@pytest.mark.parametrize(
+    ("step", "written"),
+    [
+        ("Lift the car.", "Lift the car"),
+        ("Put on the T-shirt;", "Put on the T shirt"),
+        ("Brush the dog's fur", "Brush the dogs fur"),
+        ("Gather cups, plates and bowls", "Gather cups, plates and bowls"),
+        ("Cut the 1/2 inch dowel", "Cut the 1 2 inch dowel"),
+        ("place the box", None),  # the grammar's first word is a capitalized verb
+        ("Put " + "very " * 11 + "far", None),  # 13 words: over max_step_words
+        ("Attach the electroluminescence panel", None),  # a word over 16 characters
+        ("", None),
+    ],
+)
+def test_grammar_step(step: str, written: str | None) -> None:
+    got = grammar_step(step, GenerationSettings())
+    assert got == written
+    if got is not None:
+        assert GRAMMAR_STEP.match(got)
+
+
+def test_every_answer_of_the_shipped_kb_is_grammar_text() -> None:
+    settings = GenerationSettings()
+    kb = load_kb()
+    written = 0
+    for tree in kb:
+        answer = grammar_answer(tree, settings)
+        if answer is None:
+            continue
+        written += 1
+        for line in answer.splitlines():
+            if line.startswith("Step "):
+                body = re.sub(r"^Step \d+\. ", "", line)[:-1]
+                assert GRAMMAR_STEP.match(body), (tree.id, line)
+            else:
+                assert re.fullmatch(r"Phase \d+\.", line), (tree.id, line)
+    assert written >= 0.9 * len(kb)  # the pairs lose at most a tenth of the KB to the grammar
+
+
+def test_pairs_use_the_pipelines_prompt_and_skip_same_task_and_held_out() -> None:
+    a = entry("desk-a", "Assemble a desk", [["Lay out the desk parts", "Attach the legs"]])
+    same = entry("desk-b", "Desk assembly", [["Unpack the desk", "Screw the top on"]])
+    chair = entry("chair", "Assemble a chair", [["Attach the seat", "Attach the back"]])
+    held = entry("tea", "Make a cup of tea", [["Boil the water", "Steep the tea"]])
+    entries = [a, same, chair, held]
+    ranked = {"desk-a": ["desk-b", "tea", "chair"], "chair": ["desk-a"], "tea": ["chair"]}
+    got = build_pairs(entries, ranked, held_out={"tea": "Make a cup of tea"}, sources_per_entry=1)
+    by_target = {p.target: p for p in got.pairs}
+    assert set(by_target) == {"desk-a", "chair"}  # desk-b has no ranking; tea is held out
+    first = by_target["desk-a"]
+    assert first.source == "chair"  # not its own other phrasing, not the held-out tea
+    assert first.prompt == phase_step_prompt(chair, "Assemble a desk")
+    assert first.answer == render_phases([["Lay out the desk parts", "Attach the legs"]])
+    assert got.digest() == build_pairs(entries, ranked, held_out={"tea": ""}).digest()
+
+
+def test_held_out_ids_fold_phrasings_and_add_the_listed_ones() -> None:
+    entries = [
+        entry("a", "Assemble a desktop", [["Open the case"]]),
+        entry("b", "Desktop assembly", [["Open the case"]]),
+        entry("c", "Assemble a nightstand", [["Attach the legs"]]),
+    ]
+    assert held_out_ids(entries, ["Desktop assembly"]) == {"a": "Desktop assembly", "b": "Desktop assembly"}
+
+
+def test_no_evaluation_task_is_a_target_or_source_of_the_shipped_pairs() -> None:
+    """The held-out adapter's data: build the pairs of the shipped KB (every entry ranked
+    against every other, so any entry could be a source) and look for evaluation tasks."""
+    kb = load_kb()
+    entries = list(kb)
+    held = held_out_ids(entries)
+    assert set(extra_exclusions()) <= set(kb.ids)  # the hand-made list names real entries
+    tasks = evaluation_tasks()
+    assert len(tasks) >= 90
+    keys = {key_of(e.task): [] for e in entries}
+    for e in entries:
+        keys[key_of(e.task)].append(e.id)
+    for task in tasks:
+        assert key_of(task) is not None, task
+        assert set(keys.get(key_of(task), ())) <= set(held), task
+    ids = kb.ids
+    ranked = {i: ids[(n + 1) % len(ids) :] + ids[: (n + 1) % len(ids)] for n, i in enumerate(ids)}
+    pairs = build_pairs(entries, ranked, held_out=held).pairs
+    used = {p.target for p in pairs} | {p.source for p in pairs}
+    assert not used & set(held)
+
+
+def test_pair_order_is_seeded_and_covers_every_pair_per_epoch() -> None:
+    s = TrainSettings(seed=3, epochs=2.0)
+    order = pair_order(10, s)
+    assert order == pair_order(10, s) and len(order) == 20
+    assert sorted(order[:10]) == list(range(10)) and order[:10] != order[10:]
+    assert pair_order(10, TrainSettings(seed=3, epochs=0.5)) == order[:5]
+    assert len(pair_order(10, TrainSettings(max_pairs=4))) == 4
