@@ -141,3 +141,50 @@ def test_cli_models_path_list_verify(capsys: pytest.CaptureFixture[str]) -> None
     assert main(["models", "path", "nope"]) == 1
     err = capsys.readouterr().err
     assert err.startswith("localbt: error: unknown model 'nope'") and err.count("\n") == 1
+
+
+def test_a_preset_with_a_base_inherits_it_and_checks_its_adapter(
+    tmp_models: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A registry entry that is a preset plus a LoRA adapter: the base's file and fields, its own
+    adapter file in the registry's folder, whose sha256 is checked like the model's."""
+    import json
+
+    registry = json.loads((tmp_models / "presets.json").read_text())
+    adapter = tmp_models / "mine.lora.gguf"
+    adapter.write_bytes(b"GGUF adapter stand-in")
+    registry["models"] = [m for m in registry["models"] if not m.get("base")]
+    registry["models"].append(
+        {"name": "mine", "base": "smollm2-135m", "adapter": adapter.name,
+         "adapter_sha256": models.sha256_file(adapter), "description": "test"}
+    )
+    (tmp_models / "presets.json").write_text(json.dumps(registry))
+    models._load_registry.cache_clear()
+    try:
+        mine = models.get_preset("mine")
+        base = models.get_preset("smollm2-135m")
+        assert mine is not None and base is not None
+        assert (mine.file, mine.sha256, mine.prompting) == (base.file, base.sha256, base.prompting)
+        found = models.resolve("mine")
+        assert found.adapter == adapter and found.path == models.resolve("smollm2-135m").path
+        models.verify(found)
+        adapter.write_bytes(b"GGUF another adapter")
+        with pytest.raises(ModelError, match="adapter .* is corrupt"):
+            models.verify(found, fresh=True)
+        assert "mine.lora" not in [p.name for p in models.user_models()]
+    finally:
+        models._load_registry.cache_clear()
+
+
+def test_a_base_that_is_not_a_preset_is_refused(tmp_models: Path) -> None:
+    import json
+
+    registry = json.loads((tmp_models / "presets.json").read_text())
+    registry["models"].append({"name": "orphan", "base": "no-such-model", "adapter": "x.lora.gguf"})
+    (tmp_models / "presets.json").write_text(json.dumps(registry))
+    models._load_registry.cache_clear()
+    try:
+        with pytest.raises(ModelError, match="names base 'no-such-model'"):
+            models.presets()
+    finally:
+        models._load_registry.cache_clear()

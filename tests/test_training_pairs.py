@@ -85,7 +85,10 @@ def test_held_out_ids_fold_phrasings_and_add_the_listed_ones() -> None:
         entry("b", "Desktop assembly", [["Open the case"]]),
         entry("c", "Assemble a nightstand", [["Attach the legs"]]),
     ]
-    assert held_out_ids(entries, ["Desktop assembly"]) == {"a": "Desktop assembly", "b": "Desktop assembly"}
+    assert held_out_ids(entries, ["Desktop assembly"]) == {
+        "a": "Desktop assembly",
+        "b": "Desktop assembly",
+    }
 
 
 def test_no_evaluation_task_is_a_target_or_source_of_the_shipped_pairs() -> None:

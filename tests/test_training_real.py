@@ -29,8 +29,17 @@ pytestmark = pytest.mark.model
 #: Three KB procedures of tasks no evaluation set measures.
 ENTRIES = ("wooden-dining-chair-assembly", "wiper-blade-replacement", "clean-the-aquarium-filter")
 #: One pair, learned by heart: a high learning rate, 12 passes, the top two layers.
-SETTINGS = TrainSettings(rank=4, alpha=8.0, layers=2, learning_rate=5e-3, warmup_steps=0,
-                         epochs=12.0, accumulation=1, max_pairs=1, checkpoint_every=4)
+SETTINGS = TrainSettings(
+    rank=4,
+    alpha=8.0,
+    layers=2,
+    learning_rate=5e-3,
+    warmup_steps=0,
+    epochs=12.0,
+    accumulation=1,
+    max_pairs=1,
+    checkpoint_every=4,
+)
 
 
 @pytest.fixture(scope="module")
@@ -45,8 +54,13 @@ def tiny_kb(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def trained(tiny_kb: Path, tmp_path_factory: pytest.TempPathFactory):  # type: ignore[no-untyped-def]
     out = tmp_path_factory.mktemp("models") / "tiny.lora.gguf"
-    result = train(out, kb_dir=tiny_kb, settings=SETTINGS, holdout=False,
-                   work_dir=tmp_path_factory.mktemp("work"))
+    result = train(
+        out,
+        kb_dir=tiny_kb,
+        settings=SETTINGS,
+        holdout=False,
+        work_dir=tmp_path_factory.mktemp("work"),
+    )
     return result
 
 
@@ -71,12 +85,14 @@ def test_llama_applies_the_adapter_under_the_grammar(trained, tiny_kb: Path) -> 
     kb = load_kb(tiny_kb)
     ((pair_target, pair_source),) = [tuple(p) for p in manifest["pairs"]["trained_on"]]
     target, source = kb.get(pair_target), kb.get(pair_source)
-    settings = GenerationSettings(frequency_penalty=0.0, refuse_repeats=False,
-                                  refuse_source_subject=False, balanced=False)
+    settings = GenerationSettings(
+        frequency_penalty=0.0, refuse_repeats=False, refuse_source_subject=False, balanced=False
+    )
     wanted = [[s.rstrip(".") for s in phase] for phase in source_phases(target.root)]
     shape = [len(p) for p in wanted]
-    spec = replace(spec_for(parse_task(target.task), target, settings),
-                   steps=(min(shape), max(shape)))
+    spec = replace(
+        spec_for(parse_task(target.task), target, settings), steps=(min(shape), max(shape))
+    )
     base = presets.resolve("gemma-3-270m")
     tuned = LlamaDecoder(base.path, model_id="tiny", adapter=trained.adapter)
     plain = presets.load_decoder("gemma-3-270m")
@@ -100,8 +116,9 @@ def test_a_killed_run_resumes_to_the_same_bytes(trained, tiny_kb: Path, tmp_path
     assert out.read_bytes() == trained.adapter.read_bytes()
 
 
-def test_an_adapter_in_models_answers_to_its_name(trained, tmp_path: Path,
-                                                 monkeypatch: pytest.MonkeyPatch) -> None:  # type: ignore[no-untyped-def]
+def test_an_adapter_in_models_answers_to_its_name(
+    trained, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:  # type: ignore[no-untyped-def]
     folder = tmp_path / "models"
     folder.mkdir()
     shutil.copy(presets.registry_path(), folder / "presets.json")

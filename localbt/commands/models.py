@@ -19,7 +19,7 @@ def models() -> None:
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="A table, or a JSON list of objects.")
 def list_cmd(fmt: str) -> None:
-    """Presets and models/*.gguf, with prompting style, size and whether the file is there."""
+    """Presets, models/*.gguf and models/*.lora.gguf adapters, with prompting style and size."""
 
     default = m.default_name()
     found: list[dict[str, object]] = []
@@ -31,14 +31,25 @@ def list_cmd(fmt: str) -> None:
             size = path.stat().st_size if ready else None
         except Exception as exc:  # noqa: BLE001 - a missing package is a row, not a failure
             ready, where, size = False, str(exc), None
-        found.append({"name": p.name, "default": p.name == default, "prompting": p.prompting,
-                      "bytes": size, "licence": p.licence.split(" (")[0], "file": where,
-                      "ready": ready, "preset": True})
+        row: dict[str, object] = {
+            "name": p.name, "default": p.name == default, "prompting": p.prompting,
+            "bytes": size, "licence": p.licence.split(" (")[0], "file": where,
+            "ready": ready, "preset": True}
+        if p.base:
+            row["base"], row["adapter"] = p.base, p.adapter
+            row["file"] = f"{where} + {p.adapter}"
+        found.append(row)
     for path in m.user_models():
         found.append({"name": path.stem, "default": path.stem == default,
                       "prompting": m.guess_prompting(path), "bytes": path.stat().st_size,
                       "licence": "(your file)", "file": str(path), "ready": True,
                       "preset": False})
+    for path in m.user_adapters():
+        name = m.adapter_name(path)
+        found.append({"name": name, "default": name == default, "prompting": "completion",
+                      "bytes": path.stat().st_size, "licence": "(your adapter)",
+                      "file": f"{path} (LoRA adapter)", "ready": True, "preset": False,
+                      "adapter": path.name})
     if fmt == "json":
         click.echo(json.dumps(found, indent=2))
         return
@@ -71,7 +82,8 @@ def verify_cmd() -> None:
         try:
             model = m.resolve(p.name, create=False)
             digest = m.verify(model, fresh=True)
-            click.echo(f"ok       {p.name}  {digest}")
+            extra = f" + adapter {p.adapter_sha256}" if p.adapter else ""
+            click.echo(f"ok       {p.name}  {digest}{extra}")
         except ModelError as exc:
             bad += 1
             click.echo(f"FAILED   {p.name}: {exc}")

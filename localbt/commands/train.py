@@ -22,7 +22,9 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
         key, sep, value = raw.partition("=")
         key = key.strip().replace("-", "_")
         if not sep or key not in known:
-            raise UsageError(f"--set {raw!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(known))}")
+            raise UsageError(
+                f"--set {raw!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(known))}"
+            )
         text = value.strip()
         if key == "modules":
             changes[key] = tuple(m.strip() for m in text.split(",") if m.strip())
@@ -38,23 +40,52 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
 
 
 @click.command("train")
-@click.option("--out", "out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="The adapter file to write, NAME.lora.gguf; in models/ it answers to --model NAME.")
-@click.option("--model", default=None, metavar="NAME|PATH",
-              help="Base model: a completion preset or .gguf (default: the default preset).")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="The adapter file to write, NAME.lora.gguf; in models/ it answers to --model NAME.",
+)
+@click.option(
+    "--model",
+    default=None,
+    metavar="NAME|PATH",
+    help="Base model: a completion preset or .gguf (default: the default preset).",
+)
 @kb_option
-@click.option("--all-entries", is_flag=True,
-              help="Train on every entry, evaluation tasks included (default: they are held out, "
-                   "so that `localbt eval --holdout` measures tasks the model never saw).")
-@click.option("--set", "pairs", multiple=True, metavar="KEY=VALUE",
-              help="A training setting (rank, alpha, layers, learning_rate, epochs, accumulation, "
-                   "sources_per_entry, max_pairs, max_tokens, seed, threads, checkpoint_every).")
-@click.option("--work", "work_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Checkpoint folder (default: the cache, one folder per run's inputs); a killed "
-                   "run started again resumes from it.")
+@click.option(
+    "--all-entries",
+    is_flag=True,
+    help="Train on every entry, evaluation tasks included (default: they are held out, "
+    "so that `localbt eval --holdout` measures tasks the model never saw).",
+)
+@click.option(
+    "--set",
+    "pairs",
+    multiple=True,
+    metavar="KEY=VALUE",
+    help="A training setting (rank, alpha, layers, learning_rate, epochs, accumulation, "
+    "sources_per_entry, max_pairs, max_tokens, seed, threads, checkpoint_every).",
+)
+@click.option(
+    "--work",
+    "work_dir",
+    type=click.Path(file_okay=False, path_type=Path),
+    default=None,
+    help="Checkpoint folder (default: the cache, one folder per run's inputs); a killed "
+    "run started again resumes from it.",
+)
 @quiet_option
-def train(out: Path, model: str | None, kb_dir: Path | None, all_entries: bool,
-          pairs: tuple[str, ...], work_dir: Path | None, quiet: bool) -> None:
+def train(
+    out: Path,
+    model: str | None,
+    kb_dir: Path | None,
+    all_entries: bool,
+    pairs: tuple[str, ...],
+    work_dir: Path | None,
+    quiet: bool,
+) -> None:
     """Train a LoRA adapter of the model on the knowledge base's own procedures.
 
     Each KB entry's procedure is the answer to the Phase-Step prompt made from its nearest other
@@ -64,7 +95,13 @@ def train(out: Path, model: str | None, kb_dir: Path | None, all_entries: bool,
     settings = _settings(pairs, TrainSettings())
     from localbt.training.trainer import train as run_training
 
-    result = run_training(out, model=model, kb_dir=kb_dir, settings=settings,
-                          holdout=not all_entries, work_dir=work_dir,
-                          progress=None if quiet else stderr_progress)
+    result = run_training(
+        out,
+        model=model,
+        kb_dir=kb_dir,
+        settings=settings,
+        holdout=not all_entries,
+        work_dir=work_dir,
+        progress=None if quiet else stderr_progress,
+    )
     click.echo(f"{result.adapter}\t{result.manifest['adapter']['sha256']}")

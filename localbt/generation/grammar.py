@@ -159,6 +159,26 @@ def _char_class(chars: str) -> str:
     return f"[{body}]"
 
 
+#: The first word of a free-text step: a capitalized verb (``_verb_rule`` without a whitelist).
+_VERB_WORD_RE = re.compile(r"^[A-Z][a-z]+$")
+
+
+def writable_step(step: str, max_step_words: int, max_word_chars: int) -> str | None:
+    """``step`` if the free-text step grammar (no whitelist, no bans) can write it as it is,
+    else None: a capitalized verb, then plain words joined by a space or ", ", at most
+    ``max_step_words`` words of at most ``max_word_chars`` characters. What a model trained on
+    Phase-Step answers may be taught to write (``localbt.training.pairs``)."""
+    words = step.split(" ")
+    if not words or len(words) > max_step_words or words[-1].endswith(","):
+        return None
+    cores = [w[:-1] if w.endswith(",") else w for w in words]
+    if not _VERB_WORD_RE.match(cores[0]):
+        return None
+    if not all(_WORD_RE.match(c) and len(c) <= max_word_chars for c in cores):
+        return None
+    return step
+
+
 def _words_of(step: str) -> list[str] | None:
     """A step as the grammar's words, or None when the grammar could not produce it anyway."""
     words = step.strip().rstrip(";.").replace(",", " ").split()

@@ -21,14 +21,12 @@ from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 
 from localbt.generation.fragment import GenerationSettings, target_text
-from localbt.generation.grammar import MAX_PHASES, MAX_STEPS
+from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
 from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
 from localbt.generation.selection import same_task
 from localbt.taskspec import TaskSpec, parse_task
 from localbt.tree import TaskTree
 
-_VERB_RE = re.compile(r"^[A-Z][a-z]+$")
-_WORD_RE = re.compile(r"^[A-Za-z0-9]+$")
 _DROP_RE = re.compile(r"[^A-Za-z0-9, ]")
 
 
@@ -61,25 +59,20 @@ class PairSet:
 
 
 def grammar_step(step: str, settings: GenerationSettings) -> str | None:
-    """``step`` as the Phase-Step grammar can write it, or None when it cannot.
+    """``step`` rewritten into what the Phase-Step grammar can write, or None when it cannot.
 
     Hyphens and slashes become spaces ("T-shirt" -> "T shirt"), other signs go ("dog's" ->
-    "dogs"), a comma stays only right after a word; the first word must be a capitalized verb.
+    "dogs"), a comma stays only right after a word; the grammar's own rule decides the rest
+    (``localbt.generation.grammar.writable_step``).
     """
     text = step.strip().rstrip(" ;.").replace("-", " ").replace("/", " ")
     text = _DROP_RE.sub("", text)
-    words = [w for w in text.replace(",", ", ").split() if w != ","]
-    words = [w for w in words if w.rstrip(",")]
-    if not words or len(words) > settings.max_step_words:
+    words = [w for w in text.replace(",", ", ").split() if w.rstrip(",")]
+    if not words:
         return None
     words[-1] = words[-1].rstrip(",")
-    if not _VERB_RE.match(words[0].rstrip(",")) or len(words[0].rstrip(",")) > settings.max_word_chars:
-        return None
-    for w in words:
-        core = w.rstrip(",")
-        if not _WORD_RE.match(core) or len(core) > settings.max_word_chars:
-            return None
-    return " ".join(words)
+    words = [w[: len(w.rstrip(",")) + 1] if w.endswith(",") else w for w in words]
+    return writable_step(" ".join(words), settings.max_step_words, settings.max_word_chars)
 
 
 def grammar_answer(tree: TaskTree, settings: GenerationSettings) -> str | None:

@@ -105,12 +105,19 @@ def _lora_state(model: Any) -> dict[str, Any]:
     return {k: v.detach().clone() for k, v in model.named_parameters() if v.requires_grad}
 
 
-def _save_checkpoint(path: Path, step: int, model: Any, optimizer: Any, losses: list[float]) -> None:
+def _save_checkpoint(
+    path: Path, step: int, model: Any, optimizer: Any, losses: list[float]
+) -> None:
     import torch
 
     tmp = path.with_name(f".{path.name}.tmp")
     torch.save(
-        {"step": step, "lora": _lora_state(model), "optimizer": optimizer.state_dict(), "losses": losses},
+        {
+            "step": step,
+            "lora": _lora_state(model),
+            "optimizer": optimizer.state_dict(),
+            "losses": losses,
+        },
         tmp,
     )
     with open(tmp, "rb+") as fh:
@@ -156,6 +163,11 @@ def train(
     entries = list(kb)
     held = held_out_ids(entries) if holdout else {}
     _say(progress, f"knowledge base {kb.path}: {len(entries)} entries, {len(held)} held out")
+    import torch
+
+    # The encoder's one-text forward passes run on one thread: on two, the threads spin at
+    # their barriers and each query costs tens of times more CPU (docs/benchmarks.md).
+    torch.set_num_threads(1)
     ranked = rank_neighbours(entries, get_retriever(kb_dir), NEIGHBOUR_DEPTH)
     pairset = build_pairs(
         entries, ranked, held_out=held, sources_per_entry=settings.sources_per_entry
@@ -173,7 +185,9 @@ def train(
     order = [keep[i] for i in pair_order(len(keep), settings)]
     steps_total = math.ceil(len(order) / settings.accumulation)
     identity = run_id(base_sha, pairset.digest(), settings)
-    work = Path(work_dir) if work_dir is not None else config.cache_dir() / "training" / identity[:16]
+    work = (
+        Path(work_dir) if work_dir is not None else config.cache_dir() / "training" / identity[:16]
+    )
     work.mkdir(parents=True, exist_ok=True)
     ckpt = work / CHECKPOINT
     _say(
@@ -182,7 +196,6 @@ def train(
         f"{len(order)} pair passes in {steps_total} optimizer steps; work folder {work}",
     )
 
-    import torch
     from peft import LoraConfig, get_peft_model
 
     from localbt.training.base import load_trainable
@@ -220,36 +233,44 @@ def train(
         _say(progress, f"resumed from {ckpt} at step {start}/{steps_total}")
 
     tokens_done, t0 = 0, time.monotonic()
-    for step in range(start, steps_total):
-        factor = _schedule(step, steps_total, settings.warmup_steps)
-        for group in optimizer.param_groups:
-            group["lr"] = settings.learning_rate * factor
-        batch = order[step * settings.accumulation : (step + 1) * settings.accumulation]
-        step_loss = 0.0
-        for index in batch:
-            pair = tokenized[index]
-            ids = torch.tensor(pair.ids, dtype=torch.long)
-            loss = answer_loss(net, ids, pair.prompt_len)
-            (loss / len(batch)).backward()
-            step_loss += float(loss.detach()) / len(batch)
-            tokens_done += len(pair.ids)
-        optimizer.step()
-        optimizer.zero_grad(set_to_none=True)
-        losses.append(round(step_loss, 6))
-        done = step + 1
-        if done % settings.checkpoint_every == 0 or done == steps_total:
+    done = start
+    try:
+        for step in range(start, steps_total):
+            factor = _schedule(step, steps_total, settings.warmup_steps)
+            for group in optimizer.param_groups:
+                group["lr"] = settings.learning_rate * factor
+            batch = order[step * settings.accumulation : (step + 1) * settings.accumulation]
+            step_loss = 0.0
+            for index in batch:
+                pair = tokenized[index]
+                ids = torch.tensor(pair.ids, dtype=torch.long)
+                loss = answer_loss(net, ids, pair.prompt_len)
+                (loss / len(batch)).backward()
+                step_loss += float(loss.detach()) / len(batch)
+                tokens_done += len(pair.ids)
+            optimizer.step()
+            optimizer.zero_grad(set_to_none=True)
+            losses.append(round(step_loss, 6))
+            done = step + 1
+            if done % settings.checkpoint_every == 0 or done == steps_total:
+                _save_checkpoint(ckpt, done, net, optimizer, losses)
+            spent = time.monotonic() - t0
+            rate = tokens_done / spent if spent > 0 else 0.0
+            eta = spent / (done - start) * (steps_total - done)
+            _say(
+                progress,
+                f"step {done}/{steps_total} loss {step_loss:.3f} ({rate:.0f} tokens/s, "
+                f"ETA {eta / 60:.1f} min)",
+            )
+            if stop_after is not None and done - start >= stop_after and done < steps_total:
+                _save_checkpoint(ckpt, done, net, optimizer, losses)
+                raise ModelError(f"training stopped after step {done} (checkpoint {ckpt})")
+    except KeyboardInterrupt:
+        # The weights and the optimizer are those of the last finished step: keep them.
+        if done > start:
             _save_checkpoint(ckpt, done, net, optimizer, losses)
-        spent = time.monotonic() - t0
-        rate = tokens_done / spent if spent > 0 else 0.0
-        eta = spent / (done - start) * (steps_total - done)
-        _say(
-            progress,
-            f"step {done}/{steps_total} loss {step_loss:.3f} ({rate:.0f} tokens/s, "
-            f"ETA {eta / 60:.1f} min)",
-        )
-        if stop_after is not None and done - start >= stop_after and done < steps_total:
-            _save_checkpoint(ckpt, done, net, optimizer, losses)
-            raise ModelError(f"training stopped after step {done} (checkpoint {ckpt})")
+            _say(progress, f"interrupted after step {done}: the same command resumes there")
+        raise
 
     manifest = {
         "format": FORMAT,
@@ -264,7 +285,9 @@ def train(
             "unreadable": len(pairset.unreadable),
             "inexpressible": len(pairset.inexpressible),
             # (target, source) KB ids of every pair trained on: what the adapter has seen.
-            "trained_on": sorted({(pairset.pairs[i].target, pairset.pairs[i].source) for i in order}),
+            "trained_on": sorted(
+                {(pairset.pairs[i].target, pairset.pairs[i].source) for i in order}
+            ),
         },
         "held_out": pairset.held_out,
         "settings": settings.as_dict(),
@@ -285,8 +308,13 @@ def train(
     from localbt.training.adapter import write_adapter
 
     lora = {k: v for k, v in net.named_parameters() if v.requires_grad}
-    write_adapter(out_path, lora, architecture=_architecture(base.path), alpha=settings.alpha,
-                  metadata=metadata)
+    write_adapter(
+        out_path,
+        lora,
+        architecture=_architecture(base.path),
+        alpha=settings.alpha,
+        metadata=metadata,
+    )
     manifest["adapter"] = {"file": out_path.name, "sha256": presets.sha256_file(out_path)}
     spent = time.monotonic() - t0
     # This run's own cost (a resumed run counts only the steps it made itself).
@@ -298,7 +326,9 @@ def train(
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024),
         "threads": settings.threads,
     }
-    atomic_write_text(manifest_path(out_path), json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    atomic_write_text(
+        manifest_path(out_path), json.dumps(manifest, indent=2, sort_keys=True) + "\n"
+    )
     _say(progress, f"adapter written: {out_path} (manifest {manifest_path(out_path).name})")
     return TrainResult(out_path, manifest, start, losses)
 
