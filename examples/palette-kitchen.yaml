@@ -1,16 +1,22 @@
-# A kitchen robot: grasping, pouring, stirring and placing.
+# A kitchen robot: grasping, pouring, stirring and placing. Its Place sets a thing down but keeps
+# hold of it until Release (a pan's handle), unlike the default palette's Place.
 name: kitchen
+capacity: 1
 skills:
   - id: Grasp
     verbs: [grasp, grab, pick, pick up, take, hold]
     phrase: "Grasp the {object}"
     ports: [{name: object, description: "utensil, container or ingredient"}]
+    requires: [free]
+    effects: [holding(object)]
   - id: Place
     verbs: [place, put, put down, set down, set]
     phrase: "Place the {object} on the {target}"
     ports:
       - {name: object, description: "what is in the hand"}
       - {name: target, description: "counter, stove, plate, ..."}
+    requires: [holding(object)]
+    effects: ["at(object, target)"]
   - id: Pour
     verbs: [pour, add, fill]
     phrase: "Pour the {object} into the {target}"
@@ -29,12 +35,15 @@ skills:
     verbs: [release, drop, let go]
     phrase: "Release the {object}"
     ports: [{name: object, description: "what is in the hand"}]
+    requires: [holding(object)]
+    effects: [not holding(object)]
   - id: IsAt
     kind: Condition
     verbs: [reaches, at, placed]
     ports:
       - {name: object, description: "object"}
       - {name: target, description: "place"}
+    requires: ["at(object, target)"]
   - id: Check
     kind: Condition
     default: true

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from localbt.construction.capabilities import default_profile, load_profile, parse_verbs
+from localbt.construction import plan_check
 from localbt.construction.construct import construct
 from localbt.encoder import ENCODER_ID
 from localbt.errors import KBError, UsageError
@@ -64,6 +65,8 @@ class GenerationResult:
     calls: list[CallRecord] = field(default_factory=list)
     construction: Any = None
     candidates: list[dict[str, Any]] = field(default_factory=list)
+    #: The physical check of the constructed tree and what repair changed in it.
+    plan: plan_check.PlanResult | None = None
 
 
 @dataclass
@@ -199,9 +202,12 @@ class Pipeline:
         expand: str | None = None,
         verbs: str | tuple[str, ...] | None = None,
         profile: str | None = None,
+        repair: bool | None = None,
     ) -> GenerationResult:
         """The complete tree of ``task``. ``source`` (a KB id) skips retrieval; ``phases``
-        fixes the phase count; ``expand``/``verbs``/``profile`` set the construction."""
+        fixes the phase count; ``expand``/``verbs``/``profile`` set the construction;
+        ``repair=False`` keeps a tree whose steps cannot run where they stand as it is
+        (``localbt.construction.plan_check``; the violations are recorded either way)."""
         spec = parse_task(task)
         phases = self._check_phases(spec, phases)
         robot = self._profile(profile, verbs)
@@ -222,12 +228,15 @@ class Pipeline:
             settings=self.settings,
         )
         calls = list(self.decoder.calls[first_call:])
+        plan = plan_check.review(built.tree.root, built.palette, fix=repair is not False)
+        extra = {**built.tree.extra, "plan": plan.figures(built.palette)}
         return GenerationResult(
-            tree=built.tree,
+            tree=replace(built.tree, root=plan.root, extra=extra),
             fragment=fragment,
             calls=calls,
             construction=built,
             candidates=candidates,
+            plan=plan,
         )
 
     def fragment(

@@ -23,7 +23,9 @@ from localbt.generation.grammar import MAX_PHASES
 from localbt.text import slug
 
 #: Per-job options a jobs file may set; each overrides the batch-wide option of the same name.
-JOB_OPTIONS: frozenset[str] = frozenset({"source", "phases", "expand", "verbs", "model", "profile"})
+JOB_OPTIONS: frozenset[str] = frozenset(
+    {"source", "phases", "expand", "verbs", "model", "profile", "repair"}
+)
 _ID_RE = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 
 #: A jobs file: a missing one is a usage error, one that is not UTF-8 a format error.
@@ -93,6 +95,11 @@ def check_options(raw: Mapping[str, Any]) -> dict[str, Any]:
             ):
                 raise ValueError(f"verbs must be a comma-separated string or a list of verbs, got {shown(value)}")
             value = ",".join(v.strip().lower() for v in value)
+        elif key == "repair":
+            if not isinstance(value, bool):
+                raise ValueError(f"repair must be true or false, got {shown(value)}")
+            if value:
+                continue  # the default: left out, so the job's fingerprint stays the same
         elif not isinstance(value, str) or not value.strip():
             raise ValueError(f"{key} must be a non-empty string, got {shown(value)}")
         out[key] = value

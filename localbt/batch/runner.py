@@ -65,6 +65,8 @@ class JobOutcome:
     source: str | None = None
     actions: int | None = None
     seconds: float | None = None
+    #: Lines for stderr, not the summary: what repair changed in the tree (``plan_lines``).
+    notes: list[str] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         out: dict[str, Any] = {"id": self.id, "task": self.task, "line": self.line, "status": self.status}
@@ -82,6 +84,17 @@ class BatchReport:
     @property
     def failed(self) -> list[JobOutcome]:
         return [o for o in self.outcomes if o.status == "error"]
+
+
+def plan_lines(plan: Any) -> list[str]:
+    """What the physical check did to a tree, one stderr line each: every node repair inserted
+    or removed, or (``--no-repair``) every violation left in it."""
+    if plan is None:
+        return []
+    if plan.repaired:
+        lines = [f"repair: {c.line()}" for c in plan.changes]
+        return lines + [f"repair: left: {v.line()}" for v in plan.remaining]
+    return [f"note: cannot run where it stands (--no-repair): {v.line()}" for v in plan.violations]
 
 
 def _dumps(obj: object) -> str:
@@ -222,6 +235,13 @@ class Progress:
             self.stream.write(f"[{self.done}/{self.total}] {label} (ETA {eta:.0f}s)\n")
         self.stream.flush()
 
+    def notes(self, outcome: JobOutcome) -> None:
+        """A job's notes (repairs), also under ``--quiet``, as ``generate`` prints them."""
+        for line in outcome.notes:
+            self.stream.write(f"localbt: {outcome.id}: {line}\n")
+        if outcome.notes:
+            self.stream.flush()
+
 
 def run_batch(
     jobs: Sequence[Job],
@@ -269,6 +289,7 @@ def _run_locked(
         outcome = _run_one(job, out, generator_for, batch_options, resume=resume, model_identity=model_identity)
         report.outcomes.append(outcome)
         progress.update(outcome)
+        progress.notes(outcome)
         if time.monotonic() - last_summary >= SUMMARY_EVERY:
             _write_summary(out, report, total=len(jobs))
             last_summary = time.monotonic()
@@ -333,7 +354,13 @@ def _run_one(
     except Exception as exc:  # one job's bug or bad input never ends the batch
         reason = f"{type(exc).__name__}: {shown(str(exc), 200)}"
         return JobOutcome(job.id, job.task, job.line, "error", error=f"line {job.line}: internal error: {reason}")
-    return _tree_outcome(job, "ok", result.tree, seconds=round(time.monotonic() - began, 3))
+    return _tree_outcome(
+        job,
+        "ok",
+        result.tree,
+        seconds=round(time.monotonic() - began, 3),
+        notes=plan_lines(getattr(result, "plan", None)),
+    )
 
 
 def _write_summary(out: Path, report: BatchReport, *, total: int) -> None:

@@ -122,23 +122,42 @@ def export(tree_path: Path, fmt: str | None, output: Path | None, portable: bool
 @_json_format_option
 @click.option("--profile", "palette_path", default=None, metavar="FILE",
               type=click.Path(path_type=Path, dir_okay=False),
-              help="btcpp: register only this skill palette's nodes (YAML, JSON or TreeNodesModel XML).")
+              help="btcpp: register only this skill palette's nodes (YAML, JSON or TreeNodesModel "
+                   "XML); with --world: the palette whose semantics the stubs honour.")
+@click.option("--world", is_flag=True,
+              help="Stateful stubs that honour the skills' declared semantics (default palette "
+                   "unless --profile): a Place of an object not held FAILS; --conditions is "
+                   "what a neutral Condition guarding a Fallback answers.")
 def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
-         tree_id: str | None, out_fmt: str, palette_path: Path | None) -> None:
+         tree_id: str | None, out_fmt: str, palette_path: Path | None, world: bool) -> None:
     """Tick TREE with stub leaves (Actions succeed) and print every leaf's status in order."""
     tree = _read(tree_path, tree_id)[0]
     palette = load_palette(palette_path) if palette_path is not None else None
-    result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
-                      max_ticks=max_ticks, palette=palette)
+    failures: list[str] | None = None
+    if world:
+        from localbt.construction.palette import default_palette
+        from localbt.formats.world import world_tick
+
+        run = world_tick(tree, engine=engine, palette=palette or default_palette(),
+                         condition_status=condition_status.upper(), max_ticks=max_ticks)
+        result, failures = run.result, run.failures
+    else:
+        result = run_tick(tree, engine=engine, condition_status=condition_status.upper(),
+                          max_ticks=max_ticks, palette=palette)
     if out_fmt == "json":
-        click.echo(json.dumps({
+        report = {
             "engine": result.engine, "status": result.status, "ticks": result.ticks,
             "complete": result.complete,
             "trace": [{"node": name, "status": status} for name, status in result.trace],
-        }, indent=2))
+        }
+        if failures is not None:
+            report["world_failures"] = failures
+        click.echo(json.dumps(report, indent=2))
         return
     for line in result.lines():
         click.echo(line)
+    for line in failures or ():
+        click.echo(f"world: {line}")
 
 
 @click.command("validate")
@@ -147,8 +166,13 @@ def tick(tree_path: Path, engine: str, condition_status: str, max_ticks: int,
 @_json_format_option
 @click.option("--profile", "palette_path", default=None, metavar="PALETTE",
               type=click.Path(path_type=Path, dir_okay=False),
-              help="Also list the leaves no skill of this palette covers (one line each).")
-def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: Path | None) -> None:
+              help="Also list the leaves no skill of this palette covers (one line each); with "
+                   "--plan: the palette whose semantics are checked.")
+@click.option("--plan", is_flag=True,
+              help="Also follow the tree's success path and list every step that cannot run "
+                   "where it stands (a Place with nothing held); exit 1 when there is one.")
+def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: Path | None,
+             plan: bool) -> None:
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
     palette = load_palette(palette_path) if palette_path is not None else None
     tree, source, text = _read(file_path, tree_id)
@@ -157,12 +181,22 @@ def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: P
     nodes = sum(1 for _ in walk(tree.root))
     notes = list(tree.extra.get("import_notes") or [])
     uncovered = unbound_steps(tree.root, palette) if palette is not None else None
+    violations = None
+    if plan:
+        from localbt.construction.palette import default_palette
+        from localbt.construction.plan_check import check
+
+        violations = check(tree.root, palette or default_palette())
     if out_fmt == "json":
-        report = {"file": source, "ok": True, "format": kind, "nodes": nodes,
+        report = {"file": source, "ok": not violations, "format": kind, "nodes": nodes,
                   "depth": depth(tree.root), "repairs": notes}
         if uncovered is not None:
             report["uncovered"] = uncovered
+        if violations is not None:
+            report["violations"] = [v.to_json() for v in violations]
         click.echo(json.dumps(report, indent=2))
+        if violations:
+            raise click.exceptions.Exit(1)
         return
     repaired = f", {len(notes)} repair{'s' if len(notes) != 1 else ''}" if notes else ""
     click.echo(f"{source}: OK ({kind}, {nodes} nodes, depth {depth(tree.root)}{repaired})")
@@ -171,3 +205,11 @@ def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: P
                    + (":" if uncovered else ""))
         for line in uncovered:
             click.echo(f"  {line}")
+    if violations is not None:
+        name = (palette.name if palette is not None else "default")
+        click.echo(f"{len(violations)} violation(s) of palette {name!r}'s semantics"
+                   + (":" if violations else ""))
+        for v in violations:
+            click.echo(f"  {v.line()}")
+        if violations:
+            raise click.exceptions.Exit(1)

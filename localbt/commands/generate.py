@@ -7,7 +7,7 @@ from typing import Any
 
 import click
 
-from localbt.batch.runner import write_job_files
+from localbt.batch.runner import plan_lines, write_job_files
 from localbt.commands.options import (
     best_of_option,
     generation_options,
@@ -80,6 +80,8 @@ def generate(
     if result.fragment.extra.get("generation", {}).get("truncated"):
         click.echo("localbt: note: the answer was cut by the token budget; kept the complete "
                    "prefix", err=True)
+    for line in plan_lines(result.plan):
+        click.echo(f"localbt: {line}", err=True)
     if out_dir is not None:
         write_job_files(out_dir, result)
     # Phase-Step text is the 3-layer fragment the model wrote, before construction grew it.

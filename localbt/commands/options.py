@@ -39,7 +39,7 @@ def _stack(*options: Callable[[Command], Command]) -> Callable[[Command], Comman
 
 #: Options of one generation that a jobs file may set per job (``localbt.batch.jobs.JOB_OPTIONS``),
 #: by the names of ``Pipeline.generate``'s keyword arguments; ``--model`` is passed on apart.
-JOB_OPTION_NAMES: tuple[str, ...] = ("source", "phases", "expand", "verbs", "profile")
+JOB_OPTION_NAMES: tuple[str, ...] = ("source", "phases", "expand", "verbs", "profile", "repair")
 
 _generation_stack = _stack(
     click.option("--source", metavar="KB_ID", default=None,
@@ -57,12 +57,16 @@ _generation_stack = _stack(
                       f"else {','.join(DEFAULT_VERBS)})."),
     click.option("--profile", default=None, type=click.Path(dir_okay=False), metavar="FILE",
                  help="Robot profile (YAML/JSON: name, verbs, threshold) or skill palette (YAML/JSON with skills, or TreeNodesModel XML)."),
+    click.option("--no-repair", "repair", is_flag=True, flag_value=False, default=None,
+                 help="Keep the tree as constructed: report the steps that cannot run where "
+                      "they stand (a Place with nothing held) instead of inserting the missing "
+                      "Pick or removing a Drop of nothing."),
 )
 
 
 def generation_options(command: Command) -> Command:
-    """``--source --model --phases --expand --verbs --profile``. The command receives ``model``
-    and ``job_options``, a dict of the other five (``None`` where not given)."""
+    """``--source --model --phases --expand --verbs --profile --no-repair``. The command
+    receives ``model`` and ``job_options``, a dict of the other six (``None`` where not given)."""
 
     @functools.wraps(command)
     def collect(*args: Any, **kwargs: Any) -> object:

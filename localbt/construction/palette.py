@@ -16,13 +16,14 @@ from __future__ import annotations
 import functools
 import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from localbt.construction.semantics import DEFAULT_CAPACITY, Fact, parse_fact
 from localbt.errors import FormatError, LocalBTError, UsageError
 from localbt.files import TextFileKind, read_text_file
 from localbt.formats import xmlsafe
@@ -33,8 +34,12 @@ DIRECTIONS: dict[str, str] = {"in": "input_port", "out": "output_port", "inout":
 _PORT_TAGS = {tag: d for d, tag in DIRECTIONS.items()}
 _ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CAMEL_RE = re.compile(r"[A-Z][a-z0-9]*|[a-z0-9]+")
-_SKILL_KEYS = {"id", "kind", "ports", "verbs", "phrase", "description", "default"}
-_PALETTE_KEYS = {"name", "skills", "decompositions", "threshold", "encoding"}
+_SKILL_KEYS = {"id", "kind", "ports", "verbs", "phrase", "description", "default", "requires",
+               "effects"}
+_PALETTE_KEYS = {"name", "skills", "decompositions", "threshold", "encoding", "capacity",
+                 "semantics"}
+#: The keys of a semantics overlay for a TreeNodesModel (``treenodesmodel: FILE.xml``).
+_OVERLAY_KEYS = {"name", "treenodesmodel", "semantics", "capacity"}
 
 
 @dataclass(frozen=True)
@@ -65,6 +70,10 @@ class Skill:
     phrase: str = ""
     description: str = ""
     default: bool = False
+    #: What must hold before it runs (a Condition: what it reads), and what it makes true
+    #: (``localbt.construction.semantics``); both empty: the skill is neutral.
+    requires: tuple[Fact, ...] = ()
+    effects: tuple[Fact, ...] = ()
 
     @property
     def port_names(self) -> tuple[str, ...]:
@@ -146,6 +155,8 @@ class Palette:
     decompositions: dict[str, tuple[str, ...]] = field(default_factory=dict, hash=False)
     threshold: float | None = None
     encoding: str | None = None
+    #: How many objects the gripper holds at once (the ``free`` fact).
+    capacity: int = DEFAULT_CAPACITY
 
     def skill(self, ident: str) -> Skill | None:
         return next((s for s in self.skills if s.id == ident), None)
@@ -201,10 +212,13 @@ class Palette:
                     **({"phrase": s.phrase} if s.phrase else {}),
                     **({"description": s.description} if s.description else {}),
                     **({"default": True} if s.default else {}),
+                    **({"requires": [str(f) for f in s.requires]} if s.requires else {}),
+                    **({"effects": [str(f) for f in s.effects]} if s.effects else {}),
                 }
                 for s in self.skills
             ],
             "decompositions": {k: list(v) for k, v in self.decompositions.items()},
+            **({"capacity": self.capacity} if self.capacity != DEFAULT_CAPACITY else {}),
         }
 
 
@@ -275,6 +289,7 @@ def _skill(raw: Any, where: str, index: int) -> Skill:
     for hole in re.findall(r"\{(\w+)\}", phrase):
         if hole not in {p.name for p in ports}:
             raise _fail(where, f"{at}.phrase", f"uses {{{hole}}}, which is not a port")
+    requires, effects = _semantics(raw, where, at, kind, tuple(p.name for p in ports))
     return Skill(
         ident,
         kind,
@@ -283,6 +298,65 @@ def _skill(raw: Any, where: str, index: int) -> Skill:
         phrase,
         str(raw.get("description", "")),
         bool(raw.get("default", False)),
+        requires,
+        effects,
+    )
+
+
+def _facts(value: Any, where: str, field_name: str, ports: tuple[str, ...]) -> tuple[Fact, ...]:
+    if isinstance(value, str):
+        value = [value]
+    if not isinstance(value, list):
+        raise _fail(where, field_name, "must be a list of facts such as 'holding(object)'")
+    out = []
+    for i, text in enumerate(value):
+        try:
+            out.append(parse_fact(text, ports))
+        except FormatError as exc:
+            raise _fail(where, f"{field_name}[{i}]", str(exc)) from None
+    return tuple(out)
+
+
+def _semantics(
+    raw: dict[str, Any], where: str, at: str, kind: str, ports: tuple[str, ...]
+) -> tuple[tuple[Fact, ...], tuple[Fact, ...]]:
+    """A skill's declared ``requires`` and ``effects``; a Condition changes nothing."""
+    requires = _facts(raw.get("requires", []), where, f"{at}.requires", ports)
+    effects = _facts(raw.get("effects", []), where, f"{at}.effects", ports)
+    if effects and kind == CONDITION_KIND:
+        raise _fail(where, f"{at}.effects", "is for Actions: a Condition only reads the state")
+    return requires, effects
+
+
+def _capacity(data: dict[str, Any], where: str) -> int:
+    value = data.get("capacity", DEFAULT_CAPACITY)
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise _fail(where, "capacity", f"must be a whole number of at least 1, not {value!r}")
+    return value
+
+
+def with_semantics(palette: Palette, data: dict[str, Any], where: str) -> Palette:
+    """``palette`` with the ``semantics`` of ``data`` (skill ID -> requires/effects) and its
+    ``capacity``: how a TreeNodesModel, which has no place for them, is given its skills'
+    semantics by a small YAML overlay."""
+    raw = data.get("semantics", {}) or {}
+    if not isinstance(raw, dict):
+        raise _fail(where, "semantics", "must map a skill ID to its requires and effects")
+    by_id = {s.id: s for s in palette.skills}
+    for ident, decl in raw.items():
+        at = f"semantics.{ident}"
+        if ident not in by_id:
+            raise _fail(where, at, f"names {ident!r}, which is not a skill of the palette")
+        if not isinstance(decl, dict) or set(decl) - {"requires", "effects"}:
+            raise _fail(where, at, "must be a mapping with requires and/or effects")
+        skill = by_id[ident]
+        requires, effects = _semantics(decl, where, at, skill.kind, skill.port_names)
+        by_id[ident] = replace(skill, requires=requires, effects=effects)
+    return replace(
+        palette,
+        name=str(data.get("name") or palette.name),
+        skills=tuple(by_id[s.id] for s in palette.skills),
+        capacity=_capacity(data, where) if "capacity" in data else palette.capacity,
     )
 
 
@@ -336,13 +410,15 @@ def palette_from_data(data: Any, where: str, default_name: str) -> Palette:
     encoding = data.get("encoding")
     if encoding is not None and not isinstance(encoding, str):
         raise _fail(where, "encoding", "must be a string")
-    return Palette(
+    palette = Palette(
         name.strip(),
         skills,
         decompositions,
         None if threshold is None else float(threshold),
         encoding,
+        _capacity(data, where),
     )
+    return with_semantics(palette, data, where) if data.get("semantics") else palette
 
 
 def palette_from_xml(text: str, where: str, default_name: str) -> Palette:
@@ -404,7 +480,24 @@ def load_palette(path: str | Path) -> Palette:
     suffix = p.suffix.lower()
     if suffix == ".xml":
         return palette_from_xml(text, str(p), p.stem)
-    return palette_from_data(parse_mapping(text, p), str(p), p.stem)
+    data = parse_mapping(text, p)
+    if isinstance(data, dict) and "treenodesmodel" in data:
+        return _overlay(data, p)
+    return palette_from_data(data, str(p), p.stem)
+
+
+def _overlay(data: dict[str, Any], p: Path) -> Palette:
+    """A semantics overlay: ``treenodesmodel: FILE.xml`` (relative to the overlay) and the
+    ``semantics`` its nodes get."""
+    unknown = sorted(set(data) - _OVERLAY_KEYS)
+    if unknown:
+        raise FormatError(f"{p}: unknown field(s) {', '.join(unknown)} (an overlay has "
+                          f"{', '.join(sorted(_OVERLAY_KEYS))})")
+    model = data["treenodesmodel"]
+    if not isinstance(model, str) or not model.lower().endswith(".xml"):
+        raise _fail(str(p), "treenodesmodel", "must name a TreeNodesModel .xml file")
+    base = load_palette(p.parent / model)
+    return with_semantics(base, data, str(p))
 
 
 def parse_mapping(text: str, p: Path) -> Any:

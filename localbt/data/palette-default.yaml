@@ -1,28 +1,39 @@
 # The default skill palette: the paper's primitive verbs as parametrized BehaviorTree.CPP nodes.
 # Each Action realizes its verbs; each decomposition turns a composite verb into skills bound to
 # the step's own object and target (a skill whose port the step cannot fill is left out).
+# requires/effects: what a skill needs and what it changes over a small symbolic world (what the
+# gripper holds, at most 'capacity' objects, and where an object is); `localbt validate --plan`
+# checks a tree against them, generate repairs it (docs/construction.md, "Physical checks").
 name: default
+capacity: 1
 skills:
   - id: Pick
     verbs: [pick, pick up, grab, grasp]
     phrase: "Pick up the {object}"
     ports: [{name: object, description: "what to pick up"}]
+    requires: [free]
+    effects: [holding(object)]
   - id: Drop
     verbs: [drop, release, let go]
     phrase: "Drop the {object}"
     ports: [{name: object, description: "what to let go of"}]
+    requires: [holding(object)]
+    effects: [not holding(object)]
   - id: Place
     verbs: [place, put down, set down, lay]
     phrase: "Place the {object} on the {target}"
     ports:
       - {name: object, description: "what to place"}
       - {name: target, description: "where to place it", default: "its place"}
+    requires: [holding(object)]
+    effects: ["at(object, target)", "not holding(object)"]
   - id: Move
     verbs: [move, carry, bring, transport, transfer, navigate, go]
     phrase: "Move the {object} to the {target}"
     ports:
       - {name: object, description: "what to move"}
       - {name: target, description: "where to move it"}
+    effects: ["at(object, target)"]
   - id: Push
     verbs: [push, press, push in, slide]
     phrase: "Push the {object}"
@@ -45,10 +56,12 @@ skills:
     ports:
       - {name: object, description: "what should be there"}
       - {name: target, description: "where it should be"}
+    requires: ["at(object, target)"]
   - id: IsHolding
     kind: Condition
     verbs: [held, gripped, grasped, picked]
     ports: [{name: object, description: "what the gripper should hold"}]
+    requires: [holding(object)]
   - id: Check
     kind: Condition
     default: true

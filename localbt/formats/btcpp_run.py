@@ -7,6 +7,8 @@ simple nodes only), so skill arguments travel as ``_p.<port>`` attributes in tha
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from localbt.construction.palette import Palette
 from localbt.errors import ExportError, shown
 from localbt.formats import StubTrace, TickLimits, TickResult, check_visits, tick_ready, tick_root
@@ -21,13 +23,20 @@ def _first_line(exc: RuntimeError) -> str:
 
 
 def run_stubs(
-    tree: TaskTree, condition_status: str, limits: TickLimits, *, palette: Palette | None = None
+    tree: TaskTree,
+    condition_status: str,
+    limits: TickLimits,
+    *,
+    palette: Palette | None = None,
+    decide: Callable[[str, str], str] | None = None,
 ) -> TickResult:
     """Load ``tree`` (portable v4 XML) into BehaviorTree.CPP with stub leaves and tick it.
 
     Actions succeed, Conditions return ``condition_status``, custom decorators pass their
     child's status through (see :func:`localbt.formats.ticking.tick`). With ``palette``, only
     the palette's skills are registered: a leaf no skill covers is refused, as on the robot.
+    ``decide(name, status)``: the status a leaf returns instead of its fixed one (the stateful
+    world of ``localbt.formats.world``).
     """
     status_name = condition_status.upper()
     if status_name not in ("SUCCESS", "FAILURE"):
@@ -51,6 +60,10 @@ def run_stubs(
 
     def leaf_stub(status: object, label: str):  # type: ignore[no-untyped-def]
         def fn(node):  # type: ignore[no-untyped-def]
+            if decide is not None:
+                said = decide(node.name(), label)
+                trace.append((node.name(), said))
+                return bt.NodeStatus.SUCCESS if said == "SUCCESS" else bt.NodeStatus.FAILURE
             trace.append((node.name(), label))
             return status
 

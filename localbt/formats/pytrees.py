@@ -49,12 +49,14 @@ def to_pytrees(
     condition_status: str = "FAILURE",
     trace: list[tuple[str, str]] | None = None,
     behaviours: Mapping[str, Callable[[Node], Any]] | None = None,
+    decide: Callable[[str, str], str] | None = None,
 ) -> py_trees.behaviour.Behaviour:
     """The py_trees tree of ``tree``; stub leaves append (name, status) to ``trace`` when ticked.
 
     ``behaviours`` maps a skill (leaf node ID, "Pick") to the user's factory: it receives the
     leaf (its ``name`` sentence and ``ports``, e.g. ``node.port("object")``) and returns a
-    py_trees behaviour. Leaves whose ID is not in the mapping get stubs.
+    py_trees behaviour. Leaves whose ID is not in the mapping get stubs. ``decide(name,
+    status)``: the status a stub returns instead of its fixed one (``localbt.formats.world``).
     """
     import py_trees
     from py_trees.common import Status
@@ -76,9 +78,12 @@ def to_pytrees(
             self.traced = traced
 
         def update(self) -> Status:
+            result = self.result
+            if self.traced and decide is not None:
+                result = decide(self.name, result)
             if self.traced:
-                log.append((self.name, self.result))
-            return status_of[self.result]
+                log.append((self.name, result))
+            return status_of[result]
 
     def build(node: Node) -> Any:
         name = node.name
@@ -136,14 +141,20 @@ def _decorator(py_trees: Any, node: Node, child: Any) -> Any:
     return d.PassThrough(name, child)
 
 
-def run_stubs(tree: TaskTree, condition_status: str, limits: TickLimits) -> TickResult:
+def run_stubs(
+    tree: TaskTree,
+    condition_status: str,
+    limits: TickLimits,
+    *,
+    decide: Callable[[str, str], str] | None = None,
+) -> TickResult:
     """Tick the py_trees build of ``tree`` until it stops RUNNING (see ``formats.ticking.tick``)."""
     import py_trees
 
     ready = tick_ready(tree.root, limits.loop_limit)
     check_visits(ready, limits, shown(tree.task))
     trace = StubTrace(limits)
-    root = to_pytrees(ready, condition_status=condition_status, trace=trace)
+    root = to_pytrees(ready, condition_status=condition_status, trace=trace, decide=decide)
     engine = py_trees.trees.BehaviourTree(root)
 
     def tick_once() -> str:

@@ -13,7 +13,7 @@ from localbt.errors import ExportError
 from localbt.formats import TickLimits, TickResult, btcpp_run, pytrees
 from localbt.tree import TaskTree
 
-_ENGINES: dict[str, Callable[[TaskTree, str, TickLimits], TickResult]] = {
+_ENGINES: dict[str, Callable[..., TickResult]] = {
     "pytrees": pytrees.run_stubs,
     "btcpp": btcpp_run.run_stubs,
 }
@@ -31,6 +31,7 @@ def tick(
     loop_limit: int = 3,
     max_trace: int = 10_000,
     palette: Palette | None = None,
+    decide: Callable[[str, str], str] | None = None,
 ) -> TickResult:
     """Tick ``tree`` with stub leaves in ``engine`` ("pytrees" or "btcpp") until it stops.
 
@@ -40,6 +41,7 @@ def tick(
     e.g. under ``KeepRunningUntilFailure``, is reported with ``complete=False``). Loops are
     bounded by ``loop_limit`` and delays set to zero (see :func:`localbt.formats.tick_ready`).
     ``palette`` (btcpp only): register only the palette's skills, as the robot's program would.
+    ``decide(name, status)``: what a stub leaf returns instead (``localbt.formats.world``).
     """
     run = _ENGINES.get(engine)
     if run is None:
@@ -50,5 +52,5 @@ def tick(
             raise ExportError(
                 f"a palette registers nodes in BehaviorTree.CPP: use engine btcpp, not {engine}"
             )
-        return btcpp_run.run_stubs(tree, condition_status, limits, palette=palette)
-    return run(tree, condition_status, limits)
+        return btcpp_run.run_stubs(tree, condition_status, limits, palette=palette, decide=decide)
+    return run(tree, condition_status, limits, decide=decide)

@@ -1,0 +1,135 @@
+"""A stateful stub run (``localbt tick --world``): the stubs honour the skills' declared semantics.
+
+The plain stub run answers SUCCESS for every Action, so a Place with nothing in the gripper
+passes. Here each leaf asks one shared :class:`localbt.construction.semantics.World`: an Action
+whose ``requires`` do not hold FAILS (and says which fact was missing), one that runs applies
+its ``effects``; a Condition that reads facts answers from the world. Neutral leaves keep the
+plain run's answers, except that a neutral Condition outside a Fallback's guard succeeds (a
+check the procedure expects to pass), so a tree that makes physical sense ticks to SUCCESS.
+When a Fallback's Action succeeds, its guarding Conditions hold, as the checker assumes
+(``localbt.construction.plan_check``). Works in both engines through their ``decide`` hook.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+from localbt.construction.palette import Palette
+from localbt.construction.plan_check import is_fallback, port_values, semantic_skill, shown_node
+from localbt.construction.semantics import Fact, World
+from localbt.formats import TickResult
+from localbt.formats.ticking import tick
+from localbt.tree import CONDITION, Category, Node, TaskTree, child_segment
+
+
+@dataclass(frozen=True)
+class WorldRun:
+    """The tick, with the original step names in its trace, and the Actions that failed."""
+
+    result: TickResult
+    failures: list[str] = field(default_factory=list)
+
+    def lines(self) -> list[str]:
+        return [*self.result.lines(), *(f"world: {f}" for f in self.failures)]
+
+
+@dataclass
+class _Leaf:
+    node: Node
+    path: str
+    guard: bool = False  # a Condition before a Fallback's Action
+    then: list[tuple[Fact, dict[str, str]]] = field(default_factory=list)  # made true on success
+
+
+def _labelled(root: Node, leaves: dict[str, _Leaf]) -> Node:
+    """``root`` with every leaf's name made unique (``name #k``), recorded in ``leaves``; the
+    engines then tell two leaves of the same text apart."""
+
+    def label(node: Node, path: str) -> Node:
+        if node.is_leaf:
+            name = f"{node.name} #{len(leaves) + 1}"
+            leaves[name] = _Leaf(node, path)
+            return replace(node, name=name)
+        kids = [label(c, f"{path}/{child_segment(c, i)}") for i, c in enumerate(node.children, 1)]
+        return node.with_children(kids)
+
+    return label(root, "root")
+
+
+def _last_leaf(node: Node) -> Node:
+    while not node.is_leaf and node.children:
+        node = node.children[-1]
+    return node
+
+
+def _mark_guards(root: Node, leaves: dict[str, _Leaf], palette: Palette) -> None:
+    """Which Conditions guard a Fallback, and which leaf ends the Action that makes them true."""
+    stack = [root]
+    while stack:
+        node = stack.pop()
+        stack.extend(node.children)
+        if node.is_leaf or node.kind is not Category.CONTROL or not is_fallback(node):
+            continue
+        facts: list[tuple[Fact, dict[str, str]]] = []
+        for child in node.children:
+            if child.type != CONDITION:
+                if child.is_leaf or child.children:
+                    leaves[_last_leaf(child).name].then.extend(facts)
+                break
+            leaves[child.name].guard = True
+            skill = semantic_skill(child, palette)
+            if skill is not None:
+                values = port_values(child, skill)
+                facts.extend((f, values) for f in skill.requires)
+
+
+def world_tick(
+    tree: TaskTree,
+    *,
+    engine: str,
+    palette: Palette,
+    condition_status: str = "FAILURE",
+    max_ticks: int = 100,
+) -> WorldRun:
+    """Tick ``tree`` in ``engine`` against stubs that honour ``palette``'s semantics.
+    ``condition_status``: what a neutral Condition guarding a Fallback answers."""
+    leaves: dict[str, _Leaf] = {}
+    root = _labelled(tree.root, leaves)
+    _mark_guards(root, leaves, palette)
+    world = World(palette.capacity)
+    failures: list[str] = []
+
+    def decide(name: str, default: str) -> str:
+        leaf = leaves.get(name)
+        if leaf is None:
+            return default
+        skill = semantic_skill(leaf.node, palette)
+        if leaf.node.type == CONDITION:
+            if skill is None:
+                return condition_status if leaf.guard else "SUCCESS"
+            values = port_values(leaf.node, skill)
+            return "SUCCESS" if all(world.holds(f, values) for f in skill.requires) else "FAILURE"
+        if skill is not None:
+            values = port_values(leaf.node, skill)
+            missing = [f for f in skill.requires if not world.holds(f, values)]
+            if missing:
+                failures.append(
+                    f"{leaf.path}: {shown_node(leaf.node, skill)} failed: needs "
+                    f"{world.describe(missing[0], values)}"
+                )
+                return "FAILURE"
+            for fact in skill.effects:
+                world.apply(fact, values)
+        for fact, values in leaf.then:
+            world.apply(fact, values)
+        return "SUCCESS"
+
+    ran = tick(
+        TaskTree(tree.task, root),
+        engine=engine,
+        condition_status=condition_status,
+        max_ticks=max_ticks,
+        decide=decide,
+    )
+    trace = [(leaves[n].node.name if n in leaves else n, s) for n, s in ran.trace]
+    return WorldRun(replace(ran, trace=trace), failures)
