@@ -17,8 +17,8 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from localbt.construction.capabilities import default_profile, load_profile, parse_verbs
 from localbt.construction import plan_check
+from localbt.construction.capabilities import default_profile, load_profile, parse_verbs
 from localbt.construction.construct import construct
 from localbt.encoder import ENCODER_ID
 from localbt.errors import KBError, UsageError

@@ -19,8 +19,13 @@ from localbt.tree import ACTION, Node, sequence, walk
 
 
 def _leaf(skill: str, **ports: str) -> Node:
-    return Node(ACTION, f"{skill} {' '.join(ports.values())}", id=skill, skill=skill,
-                ports=tuple(ports.items()))
+    return Node(
+        ACTION,
+        f"{skill} {' '.join(ports.values())}",
+        id=skill,
+        skill=skill,
+        ports=tuple(ports.items()),
+    )
 
 
 def bench_tree(nodes: int) -> Node:
@@ -28,16 +33,21 @@ def bench_tree(nodes: int) -> Node:
     phases = []
     for i in range(max(1, (nodes - 1) // 9)):
         obj, other = f"part {i}", f"tool {i}"
-        phases.append(sequence(f"Phase {i + 1}", [
-            _leaf("Pick", object=obj),
-            _leaf("Move", object=obj, target="table"),
-            _leaf("Place", object=obj, target="table"),
-            _leaf("Drop", object=obj),  # nothing held
-            _leaf("Place", object=other, target="rack"),  # never picked
-            _leaf("Pick", object=obj),
-            _leaf("Pick", object=other),  # full gripper
-            _leaf("Place", object=other, target="rack"),
-        ]))
+        phases.append(
+            sequence(
+                f"Phase {i + 1}",
+                [
+                    _leaf("Pick", object=obj),
+                    _leaf("Move", object=obj, target="table"),
+                    _leaf("Place", object=obj, target="table"),
+                    _leaf("Drop", object=obj),  # nothing held
+                    _leaf("Place", object=other, target="rack"),  # never picked
+                    _leaf("Pick", object=obj),
+                    _leaf("Pick", object=other),  # full gripper
+                    _leaf("Place", object=other, target="rack"),
+                ],
+            )
+        )
     return sequence("Bench", phases)
 
 
@@ -63,14 +73,20 @@ def main(argv: list[str] | None = None) -> int:
     count = sum(1 for _ in walk(root))
     found = check(root, palette)
     fixed = repair(root, palette)
-    print(f"tree: {count} nodes, {len(found)} violations; repair: {len(fixed.changes)} changes, "
-          f"{len(fixed.remaining)} left, {sum(1 for _ in walk(fixed.root))} nodes after")
-    for label, fn in (("check", lambda: check(root, palette)),
-                      ("repair", lambda: repair(root, palette))):
+    print(
+        f"tree: {count} nodes, {len(found)} violations; repair: {len(fixed.changes)} changes, "
+        f"{len(fixed.remaining)} left, {sum(1 for _ in walk(fixed.root))} nodes after"
+    )
+    for label, fn in (
+        ("check", lambda: check(root, palette)),
+        ("repair", lambda: repair(root, palette)),
+    ):
         wall, cpu = _times(fn, args.repeat)
         p95 = wall[int(0.95 * (len(wall) - 1))]
-        print(f"{label}: median {statistics.median(wall):.2f} ms, p95 {p95:.2f} ms wall; "
-              f"median {statistics.median(cpu):.2f} ms CPU; over {args.repeat} runs")
+        print(
+            f"{label}: median {statistics.median(wall):.2f} ms, p95 {p95:.2f} ms wall; "
+            f"median {statistics.median(cpu):.2f} ms CPU; over {args.repeat} runs"
+        )
     return 0
 
 

@@ -78,20 +78,30 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {len(before)} trees, {time.monotonic() - began:.0f} s", flush=True)
     n = len(before)
     with_v = sum(b > 0 for b in before)
-    print(f"trees: {n} of {len(entries)} KB procedures grounded with palette {palette.name!r}"
-          + (f" ({len(failures)} failed: {failures[:3]})" if failures else ""))
+    print(
+        f"trees: {n} of {len(entries)} KB procedures grounded with palette {palette.name!r}"
+        + (f" ({len(failures)} failed: {failures[:3]})" if failures else "")
+    )
     print(f"nodes per tree: median {statistics.median(nodes):.0f}, max {max(nodes)}")
-    print(f"violations per tree before repair: mean {sum(before) / n:.3f}, "
-          f"{sum(before)} in {with_v} trees ({with_v / n:.1%}); max {max(before)}")
-    print(f"violations per tree after repair: mean {sum(after) / n:.3f}, "
-          f"{sum(a > 0 for a in after)} trees with any")
+    print(
+        f"violations per tree before repair: mean {sum(before) / n:.3f}, "
+        f"{sum(before)} in {with_v} trees ({with_v / n:.1%}); max {max(before)}"
+    )
+    print(
+        f"violations per tree after repair: mean {sum(after) / n:.3f}, "
+        f"{sum(a > 0 for a in after)} trees with any"
+    )
     print("missing facts: " + ", ".join(f"{k} {v}" for k, v in missing.most_common()))
     print("repairs: " + ", ".join(f"{k} {v}" for k, v in sorted(changes.items())))
-    print(f"trees without violations returned unchanged (same object): {untouched_same}/{n - with_v}")
+    print(
+        f"trees without violations returned unchanged (same object): {untouched_same}/{n - with_v}"
+    )
     for engine in ("btcpp", "pytrees"):
         raw, rep = success[f"{engine} raw"], success[f"{engine} repaired"]
-        print(f"stateful world, {engine}: SUCCESS raw {raw}/{n} ({raw / n:.1%}), "
-              f"repaired {rep}/{n} ({rep / n:.1%})")
+        print(
+            f"stateful world, {engine}: SUCCESS raw {raw}/{n} ({raw / n:.1%}), "
+            f"repaired {rep}/{n} ({rep / n:.1%})"
+        )
     print(f"seconds: {time.monotonic() - began:.0f}")
     return 0 if not failures else 1
 

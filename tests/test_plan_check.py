@@ -4,6 +4,7 @@ repair, and the stateful stub world in BehaviorTree.CPP and py_trees."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -24,7 +25,11 @@ ENGINES = ("btcpp", "pytrees")
 
 
 def leaf(skill: str, *values: str, kind: str = ACTION) -> Node:
-    names = {"IsAt": ("object", "target"), "Place": ("object", "target"), "Move": ("object", "target")}
+    names = {
+        "IsAt": ("object", "target"),
+        "Place": ("object", "target"),
+        "Move": ("object", "target"),
+    }
     ports = tuple(zip(names.get(skill, ("object",)), values))
     return Node(kind, f"{skill} {' '.join(values)}", id=skill, skill=skill, ports=ports)
 
@@ -38,11 +43,20 @@ def skills(root: Node) -> list[str]:
 
 
 #: The issue's "Pack online orders into shipping boxes", as make demo's tree.xml had it.
-PACK = sequence("Pack online orders into shipping boxes", [
-    sequence("Phase 1", [leaf("Pick", "shipping boxes"), leaf("Drop", "shipping boxes"),
-                         leaf("Place", "shipping boxes", "online orders")]),
-    sequence("Phase 2", [leaf("Pick", "tape"), leaf("Place", "lid", "box")]),
-])
+PACK = sequence(
+    "Pack online orders into shipping boxes",
+    [
+        sequence(
+            "Phase 1",
+            [
+                leaf("Pick", "shipping boxes"),
+                leaf("Drop", "shipping boxes"),
+                leaf("Place", "shipping boxes", "online orders"),
+            ],
+        ),
+        sequence("Phase 2", [leaf("Pick", "tape"), leaf("Place", "lid", "box")]),
+    ],
+)
 
 
 # --- the rules, one hand-built tree each -------------------------------------------------------
@@ -51,10 +65,17 @@ PACK = sequence("Pack online orders into shipping boxes", [
 def test_place_with_nothing_held_gets_its_pick() -> None:
     (v,) = check(PACK.children[0], PALETTE)
     assert (v.path, v.node, v.missing) == (
-        "root/Step 3", "Place(shipping boxes, online orders)", "holding(shipping boxes)")
+        "root/Step 3",
+        "Place(shipping boxes, online orders)",
+        "holding(shipping boxes)",
+    )
     fixed = repair(PACK.children[0], PALETTE)
-    assert skills(fixed.root) == ["Pick(shipping boxes)", "Drop(shipping boxes)",
-                                  "Pick(shipping boxes)", "Place(shipping boxes, online orders)"]
+    assert skills(fixed.root) == [
+        "Pick(shipping boxes)",
+        "Drop(shipping boxes)",
+        "Pick(shipping boxes)",
+        "Place(shipping boxes, online orders)",
+    ]
     assert [c.change for c in fixed.changes] == ["inserted"] and not fixed.remaining
     assert fixed.root.children[2].name == "Pick up the shipping boxes"
 
@@ -63,39 +84,61 @@ def test_full_gripper_places_what_it_holds_first() -> None:
     (v,) = check(PACK.children[1], PALETTE)
     assert v.missing == "holding(lid)"
     fixed = repair(PACK.children[1], PALETTE)
-    assert skills(fixed.root) == ["Pick(tape)", "Place(tape, its place)", "Pick(lid)",
-                                  "Place(lid, box)"]
+    assert skills(fixed.root) == [
+        "Pick(tape)",
+        "Place(tape, its place)",
+        "Pick(lid)",
+        "Place(lid, box)",
+    ]
     assert fixed.root.children[1].name == "Place the tape on its place"
     assert check(fixed.root, PALETTE) == []
 
 
 def test_drop_of_nothing_is_removed_and_pick_of_what_is_held_too() -> None:
-    root = sequence("s", [leaf("Drop", "cup"), leaf("Pick", "cup"), leaf("Pick", "cup"),
-                          leaf("Place", "cup", "shelf")])
+    root = sequence(
+        "s",
+        [
+            leaf("Drop", "cup"),
+            leaf("Pick", "cup"),
+            leaf("Pick", "cup"),
+            leaf("Place", "cup", "shelf"),
+        ],
+    )
     found = check(root, PALETTE)
     assert [(v.path, v.missing) for v in found] == [
-        ("root/Step 1", "holding(cup)"), ("root/Step 3", "a free gripper (it holds cup)")]
+        ("root/Step 1", "holding(cup)"),
+        ("root/Step 3", "a free gripper (it holds cup)"),
+    ]
     fixed = repair(root, PALETTE)
     assert skills(fixed.root) == ["Pick(cup)", "Place(cup, shelf)"]
     assert [(c.change, c.node, c.path) for c in fixed.changes] == [
-        ("removed", "Drop(cup)", "root/Step 1"), ("removed", "Pick(cup)", "root/Step 3")]
+        ("removed", "Drop(cup)", "root/Step 1"),
+        ("removed", "Pick(cup)", "root/Step 3"),
+    ]
 
 
 def test_pick_into_a_full_gripper_and_capacity(tmp_path: Path) -> None:
     root = sequence("s", [leaf("Pick", "fork"), leaf("Pick", "knife")])
     (v,) = check(root, PALETTE)
     assert v.missing == "a free gripper (it holds fork)"
-    assert skills(repair(root, PALETTE).root) == ["Pick(fork)", "Place(fork, its place)",
-                                                  "Pick(knife)"]
+    assert skills(repair(root, PALETTE).root) == [
+        "Pick(fork)",
+        "Place(fork, its place)",
+        "Pick(knife)",
+    ]
     two = tmp_path / "two.yaml"
-    two.write_text("capacity: 2\nskills:\n  - {id: Pick, ports: [object], requires: [free], "
-                   "effects: [holding(object)]}\n", "utf-8")
+    two.write_text(
+        "capacity: 2\nskills:\n  - {id: Pick, ports: [object], requires: [free], "
+        "effects: [holding(object)]}\n",
+        "utf-8",
+    )
     assert check(root, load_palette(two)) == []
 
 
 def test_fallback_condition_holding_already_skips_its_action() -> None:
-    root = sequence("s", [leaf("Pick", "cup"),
-                          fallback("f", [cond("IsHolding", "cup"), leaf("Drop", "plate")])])
+    root = sequence(
+        "s", [leaf("Pick", "cup"), fallback("f", [cond("IsHolding", "cup"), leaf("Drop", "plate")])]
+    )
     assert check(root, PALETTE) == []  # the Drop never runs: the cup is held
     assert repair(root, PALETTE).root is root
 
@@ -110,9 +153,14 @@ def test_fallback_action_makes_its_condition_true() -> None:
 
 
 def test_guarded_drop_of_nothing_goes_with_its_guard() -> None:
-    root = sequence("s", [leaf("Pick", "cup"),
-                          fallback("f", [cond("Check", "plate"), leaf("Drop", "plate")]),
-                          leaf("Place", "cup", "tray")])
+    root = sequence(
+        "s",
+        [
+            leaf("Pick", "cup"),
+            fallback("f", [cond("Check", "plate"), leaf("Drop", "plate")]),
+            leaf("Place", "cup", "tray"),
+        ],
+    )
     fixed = repair(root, PALETTE)
     assert [n.type for n in fixed.root.children] == [ACTION, ACTION]
     assert [c.change for c in fixed.changes] == ["removed"]
@@ -122,8 +170,12 @@ def test_condition_in_a_sequence_must_hold_and_is_achieved() -> None:
     root = sequence("s", [cond("IsAt", "cup", "shelf"), leaf("Push", "cup")])
     (v,) = check(root, PALETTE)
     assert (v.node, v.missing) == ("IsAt(cup, shelf)", "at(cup, shelf)")
-    assert skills(repair(root, PALETTE).root) == ["Pick(cup)", "Place(cup, shelf)",
-                                                  "IsAt(cup, shelf)", "Push(cup)"]
+    assert skills(repair(root, PALETTE).root) == [
+        "Pick(cup)",
+        "Place(cup, shelf)",
+        "IsAt(cup, shelf)",
+        "Push(cup)",
+    ]
 
 
 def test_decorator_child_gets_a_sequence_and_subtrees_are_followed() -> None:
@@ -141,8 +193,15 @@ def test_decorator_child_gets_a_sequence_and_subtrees_are_followed() -> None:
 
 
 def test_unknown_and_undeclared_skills_are_neutral() -> None:
-    root = sequence("s", [Node(ACTION, "Open the door", id="OpenDoor"), Node(ACTION, "Wave"),
-                          leaf("Push", "cup"), Node(CONDITION, "if ready")])
+    root = sequence(
+        "s",
+        [
+            Node(ACTION, "Open the door", id="OpenDoor"),
+            Node(ACTION, "Wave"),
+            leaf("Push", "cup"),
+            Node(CONDITION, "if ready"),
+        ],
+    )
     assert check(root, PALETTE) == []
     assert repair(root, PALETTE).root is root
 
@@ -151,20 +210,37 @@ def test_unknown_and_undeclared_skills_are_neutral() -> None:
 
 
 def test_default_palette_declares_the_issue_semantics() -> None:
-    got = {s.id: ([str(f) for f in s.requires], [str(f) for f in s.effects])
-           for s in PALETTE.skills if s.requires or s.effects}
+    got = {
+        s.id: ([str(f) for f in s.requires], [str(f) for f in s.effects])
+        for s in PALETTE.skills
+        if s.requires or s.effects
+    }
     assert got["Pick"] == (["free"], ["holding(object)"])
     assert got["Place"] == (["holding(object)"], ["at(object, target)", "not holding(object)"])
     assert got["Drop"] == (["holding(object)"], ["not holding(object)"])
-    assert got["IsHolding"] == (["holding(object)"], []) and got["IsAt"][0] == ["at(object, target)"]
+    assert got["IsHolding"] == (["holding(object)"], []) and got["IsAt"][0] == [
+        "at(object, target)"
+    ]
     assert PALETTE.capacity == 1
 
 
 def test_user_palette_uses_its_own_semantics() -> None:
     kitchen = load_palette(EXAMPLES / "palette-kitchen.yaml")
-    root = sequence("serve", [leaf("Grasp", "pan"), Node(ACTION, "Place the pan", id="Place",
-                              skill="Place", ports=(("object", "pan"), ("target", "stove"))),
-                              leaf("Release", "pan"), leaf("Release", "pan")])
+    root = sequence(
+        "serve",
+        [
+            leaf("Grasp", "pan"),
+            Node(
+                ACTION,
+                "Place the pan",
+                id="Place",
+                skill="Place",
+                ports=(("object", "pan"), ("target", "stove")),
+            ),
+            leaf("Release", "pan"),
+            leaf("Release", "pan"),
+        ],
+    )
     found = check(root, kitchen)  # its Place keeps hold: only the second Release is wrong
     assert [(v.path, v.node) for v in found] == [("root/Step 4", "Release(pan)")]
     fixed = repair(root, kitchen)
@@ -181,18 +257,33 @@ def test_treenodesmodel_gets_semantics_from_an_overlay(tmp_path: Path) -> None:
     root = sequence("s", [Node(ACTION, "put", id="Place", ports=(("object", "bolt"),))])
     assert skills(repair(root, pal).root) == ["Pick(bolt)", "Place(bolt)"]
     bad = tmp_path / "bad.yaml"
-    bad.write_text(f"treenodesmodel: {EXAMPLES / 'palette-treenodesmodel.xml'}\n"
-                   "semantics: {Fly: {effects: [free]}}\n", "utf-8")
+    bad.write_text(
+        f"treenodesmodel: {EXAMPLES / 'palette-treenodesmodel.xml'}\n"
+        "semantics: {Fly: {effects: [free]}}\n",
+        "utf-8",
+    )
     with pytest.raises(FormatError, match=r"semantics.Fly.*not a skill"):
         load_palette(bad)
 
 
-@pytest.mark.parametrize("skill, message", [
-    ("{id: Pick, ports: [object], requires: ['at(object, target)']}", r"'target' is not a port"),
-    ("{id: Pick, ports: [object], effects: [hold(object)]}", r"skills\[0\]\.effects\[0\].*'hold'"),
-    ("{id: Pick, ports: [object], effects: [at(object, object]}", r"quote a fact"),
-    ("{id: IsIt, kind: Condition, ports: [object], effects: [holding(object)]}", r"for Actions"),
-])
+@pytest.mark.parametrize(
+    "skill, message",
+    [
+        (
+            "{id: Pick, ports: [object], requires: ['at(object, target)']}",
+            r"'target' is not a port",
+        ),
+        (
+            "{id: Pick, ports: [object], effects: [hold(object)]}",
+            r"skills\[0\]\.effects\[0\].*'hold'",
+        ),
+        ("{id: Pick, ports: [object], effects: [at(object, object]}", r"quote a fact"),
+        (
+            "{id: IsIt, kind: Condition, ports: [object], effects: [holding(object)]}",
+            r"for Actions",
+        ),
+    ],
+)
 def test_bad_semantics_name_the_field(tmp_path: Path, skill: str, message: str) -> None:
     p = tmp_path / "p.yaml"
     p.write_text(f"skills:\n  - {skill}\n", "utf-8")
@@ -204,27 +295,43 @@ def test_bad_semantics_name_the_field(tmp_path: Path, skill: str, message: str) 
 
 
 def test_tree_without_violations_is_left_byte_identical() -> None:
-    root = sequence("s", [leaf("Pick", "cup"), leaf("Move", "cup", "shelf"),
-                          leaf("Place", "cup", "shelf")])
+    root = sequence(
+        "s", [leaf("Pick", "cup"), leaf("Move", "cup", "shelf"), leaf("Place", "cup", "shelf")]
+    )
     tree = TaskTree("t", root)
     fixed = repair(root, PALETTE)
     assert fixed.root is root and not fixed.changes
     assert dumps(TaskTree("t", fixed.root)) == dumps(tree)
 
 
-@pytest.mark.parametrize("job", sorted(p.name for p in GOLDEN.iterdir() if p.is_dir()))
-def test_golden_trees_are_not_changed_by_repair(job: str) -> None:
-    """The golden batch's trees have no violation: repair-by-default leaves their tree.json
-    and tree.xml as they are, except for the added "plan" figures (regenerated with
-    ``python -m tests.golden --write``)."""
+GOLDEN_JOBS = sorted(p.name for p in GOLDEN.iterdir() if p.is_dir())
+REGENERATE = "nice -n 19 .venv/bin/python -m tests.golden --write"
+
+
+@pytest.mark.parametrize("job", GOLDEN_JOBS)
+def test_golden_trees_read_back_and_get_plan_figures(job: str) -> None:
     text = (GOLDEN / job / "tree.json").read_text("utf-8")
     tree = read_tree(GOLDEN / job / "tree.json")
-    plan = review(tree.root, PALETTE)
-    assert plan.root is tree.root and plan.violations == ()
-    with_plan = TaskTree(tree.task, plan.root, tree.source, tree.id, tree.domain,
-                         tree.description, {**tree.extra, "plan": plan.figures(PALETTE)})
     assert render_text(tree, "json") == text
-    assert json.loads(render_text(with_plan, "json"))["plan"]["violations"] == 0
+    plan = review(tree.root, PALETTE)
+    with_plan = replace(tree, root=plan.root, extra={**tree.extra, "plan": plan.figures(PALETTE)})
+    figures = json.loads(render_text(with_plan, "json"))["plan"]
+    assert figures["after_repair"] == 0 and figures["violations"] == len(figures["found"])
+
+
+@pytest.mark.parametrize("job", GOLDEN_JOBS)
+def test_golden_trees_unchanged_by_repair(job: str) -> None:
+    """THE ONE EXPECTED FAILURE until the golden batch is regenerated: repair by default
+    changes a golden tree that has violations (tests/test_output_bytes.py, a model test, then
+    differs in that job's tree.json and tree.xml; every tree.json also gains its "plan"
+    figures). Regenerate with ``nice -n 19 .venv/bin/python -m tests.golden --write``."""
+    tree = read_tree(GOLDEN / job / "tree.json")
+    if "plan" in tree.extra:  # regenerated since: the golden tree is the repaired one
+        assert check(tree.root, PALETTE) == []
+        return
+    plan = review(tree.root, PALETTE)
+    changes = "; ".join(c.line() for c in plan.changes)
+    assert not plan.changes, f"repair changes golden {job}: {changes}; run {REGENERATE}"
 
 
 # --- the stateful world ---------------------------------------------------------------------------
@@ -236,26 +343,36 @@ def test_world_fails_the_raw_tree_where_it_cannot_run_and_the_repaired_one_succe
 ) -> None:
     raw = world_tick(TaskTree("pack", PACK), engine=engine, palette=PALETTE)
     assert raw.result.status == "FAILURE"
-    assert raw.failures == ["root/Phase 1/Step 3: Place(shipping boxes, online orders) failed: "
-                            "needs holding(shipping boxes)"]
+    assert raw.failures == [
+        "root/Phase 1/Step 3: Place(shipping boxes, online orders) failed: "
+        "needs holding(shipping boxes)"
+    ]
     assert raw.result.trace[-1] == ("Place shipping boxes online orders", "FAILURE")
-    fixed = world_tick(TaskTree("pack", repair(PACK, PALETTE).root), engine=engine,
-                       palette=PALETTE)
+    fixed = world_tick(TaskTree("pack", repair(PACK, PALETTE).root), engine=engine, palette=PALETTE)
     assert fixed.result.status == "SUCCESS" and fixed.failures == []
 
 
 def test_world_agrees_in_both_engines_with_fallbacks_and_checks() -> None:
-    root = sequence("s", [
-        fallback("f", [cond("IsHolding", "cup"), leaf("Pick", "cup")]),
-        Node(CONDITION, "Check the cup", id="Check", skill="Check", ports=(("object", "cup"),)),
-        fallback("g", [cond("IsAt", "cup", "shelf"), leaf("Place", "cup", "shelf")]),
-        cond("IsAt", "cup", "shelf"),
-    ])
+    root = sequence(
+        "s",
+        [
+            fallback("f", [cond("IsHolding", "cup"), leaf("Pick", "cup")]),
+            Node(CONDITION, "Check the cup", id="Check", skill="Check", ports=(("object", "cup"),)),
+            fallback("g", [cond("IsAt", "cup", "shelf"), leaf("Place", "cup", "shelf")]),
+            cond("IsAt", "cup", "shelf"),
+        ],
+    )
     runs = [world_tick(TaskTree("t", root), engine=e, palette=PALETTE).result for e in ENGINES]
     assert {r.status for r in runs} == {"SUCCESS"}
     assert runs[0].trace == runs[1].trace
-    assert [s for _, s in runs[0].trace] == ["FAILURE", "SUCCESS", "SUCCESS", "FAILURE",
-                                             "SUCCESS", "SUCCESS"]
+    assert [s for _, s in runs[0].trace] == [
+        "FAILURE",
+        "SUCCESS",
+        "SUCCESS",
+        "FAILURE",
+        "SUCCESS",
+        "SUCCESS",
+    ]
 
 
 # --- the command line -------------------------------------------------------------------------------
@@ -303,8 +420,11 @@ def test_generated_tree_is_repaired_and_says_so(encoder, repaired: bool) -> None
     from localbt.pipeline import Pipeline
 
     pipe = Pipeline(decoder=FakeDecoder([PACK_ANSWER]))
-    result = pipe.generate("Pack online orders into shipping boxes", source="desktop-assembly",
-                           repair=None if repaired else False)
+    result = pipe.generate(
+        "Pack online orders into shipping boxes",
+        source="desktop-assembly",
+        repair=None if repaired else False,
+    )
     figures = json.loads(render_job_files(result)["tree.json"])["plan"]
     assert figures["violations"] == 2
     assert [v["missing"] for v in figures["found"]] == ["holding(shipping boxes)", "holding(lid)"]
@@ -314,8 +434,7 @@ def test_generated_tree_is_repaired_and_says_so(encoder, repaired: bool) -> None
         assert [c["node"] for c in figures["changes"]] == ["Pick(shipping boxes)", "Pick(lid)"]
         assert lines[0].startswith("repair: inserted Pick(shipping boxes) before root/Phase 1/")
         assert check(result.tree.root, PALETTE) == []
-        status = {world_tick(result.tree, engine=e, palette=PALETTE).result.status
-                  for e in ENGINES}
+        status = {world_tick(result.tree, engine=e, palette=PALETTE).result.status for e in ENGINES}
         assert status == {"SUCCESS"}
     else:
         assert figures["repair"] is False and figures["changes"] == []

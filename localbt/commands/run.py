@@ -45,8 +45,8 @@ def run(
 ) -> None:
     """Generate a tree for every job of JOBS (.txt, .jsonl or .yaml) into DIR.
 
-    Per-job options in a .jsonl/.yaml file (source, phases, expand, verbs, model, profile)
-    override the ones given here. The exit code is 1 when any job failed.
+    Per-job options in a .jsonl/.yaml file (source, phases, expand, verbs, model, profile,
+    repair) override the ones given here. The exit code is 1 when any job failed.
     """
     from localbt.batch import jobs
     from localbt.batch import runner as batch

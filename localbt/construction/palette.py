@@ -34,10 +34,26 @@ DIRECTIONS: dict[str, str] = {"in": "input_port", "out": "output_port", "inout":
 _PORT_TAGS = {tag: d for d, tag in DIRECTIONS.items()}
 _ID_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CAMEL_RE = re.compile(r"[A-Z][a-z0-9]*|[a-z0-9]+")
-_SKILL_KEYS = {"id", "kind", "ports", "verbs", "phrase", "description", "default", "requires",
-               "effects"}
-_PALETTE_KEYS = {"name", "skills", "decompositions", "threshold", "encoding", "capacity",
-                 "semantics"}
+_SKILL_KEYS = {
+    "id",
+    "kind",
+    "ports",
+    "verbs",
+    "phrase",
+    "description",
+    "default",
+    "requires",
+    "effects",
+}
+_PALETTE_KEYS = {
+    "name",
+    "skills",
+    "decompositions",
+    "threshold",
+    "encoding",
+    "capacity",
+    "semantics",
+}
 #: The keys of a semantics overlay for a TreeNodesModel (``treenodesmodel: FILE.xml``).
 _OVERLAY_KEYS = {"name", "treenodesmodel", "semantics", "capacity"}
 
@@ -491,8 +507,10 @@ def _overlay(data: dict[str, Any], p: Path) -> Palette:
     ``semantics`` its nodes get."""
     unknown = sorted(set(data) - _OVERLAY_KEYS)
     if unknown:
-        raise FormatError(f"{p}: unknown field(s) {', '.join(unknown)} (an overlay has "
-                          f"{', '.join(sorted(_OVERLAY_KEYS))})")
+        raise FormatError(
+            f"{p}: unknown field(s) {', '.join(unknown)} (an overlay has "
+            f"{', '.join(sorted(_OVERLAY_KEYS))})"
+        )
     model = data["treenodesmodel"]
     if not isinstance(model, str) or not model.lower().endswith(".xml"):
         raise _fail(str(p), "treenodesmodel", "must name a TreeNodesModel .xml file")

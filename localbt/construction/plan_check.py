@@ -126,8 +126,10 @@ def shown_node(node: Node, skill: Skill | None = None) -> str:
 def is_fallback(node: Node) -> bool:
     if node.type in FALLBACKS:
         return True
-    return node.type not in BUILTIN_CONTROLS and node.kind is Category.CONTROL and (
-        portable_control(node.type) in FALLBACKS
+    return (
+        node.type not in BUILTIN_CONTROLS
+        and node.kind is Category.CONTROL
+        and (portable_control(node.type) in FALLBACKS)
     )
 
 
@@ -202,8 +204,10 @@ class _Run:
         found = [Violation(path, shown, node.name, self.world.describe(f, values)) for f in missing]
         self.violations.extend(found)
         why = f"{shown} needs {self.world.describe(missing[0], values)}"
-        if skill.kind == ACTION_KIND and skill.effects and all(
-            self.world.holds(f, values) for f in skill.effects
+        if (
+            skill.kind == ACTION_KIND
+            and skill.effects
+            and all(self.world.holds(f, values) for f in skill.effects)
         ):
             self._record("removed", shown, path, f"{why}, and would change nothing")
             return []
@@ -274,12 +278,7 @@ class _Run:
 def _releasers(palette: Palette) -> list[tuple[Skill, Fact]]:
     """Actions that free the gripper of an object: those that also put it somewhere (Place)
     first, then the rest (Drop)."""
-    ways = [
-        (s, f)
-        for s in palette.actions
-        for f in s.effects
-        if f.name == "holding" and f.negated
-    ]
+    ways = [(s, f) for s in palette.actions for f in s.effects if f.name == "holding" and f.negated]
     return sorted(ways, key=lambda w: not any(e.name == "at" for e in w[0].effects))
 
 
