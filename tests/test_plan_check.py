@@ -387,7 +387,7 @@ def test_validate_plan_and_tick_world_on_the_command_line(
     capsys.readouterr()
     assert main(["validate", "--plan", str(path)]) == 1
     out = capsys.readouterr().out
-    assert "2 violation(s) of palette 'default'" in out
+    assert "2 violation(s) of the semantics of palette 'default'" in out
     assert "root/Phase 2/Step 2: Place(lid, box) needs holding(lid)" in out
     assert main(["validate", "--plan", "--format", "json", str(path)]) == 1
     report = json.loads(capsys.readouterr().out)

@@ -207,7 +207,7 @@ def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: P
             click.echo(f"  {line}")
     if violations is not None:
         name = (palette.name if palette is not None else "default")
-        click.echo(f"{len(violations)} violation(s) of palette {name!r}'s semantics"
+        click.echo(f"{len(violations)} violation(s) of the semantics of palette {name!r}"
                    + (":" if violations else ""))
         for v in violations:
             click.echo(f"  {v.line()}")
