@@ -8,7 +8,9 @@ and a decoder that refuses every call, so a step the palette cannot ground stays
 leaf). Each tree is then checked (``plan_check.check``), repaired, checked again, and ticked in
 the stateful stub world (``formats.world``) in BehaviorTree.CPP and in py_trees, raw and
 repaired. Prints violations per tree before and after repair, the changes, the share of trees
-ticking to SUCCESS, and asserts that a tree without violations comes back as the same object.
+ticking to SUCCESS (naming every repaired tree that does not), and asserts that a tree without
+violations comes back as the same object and that a re-check of a repaired tree finds exactly
+the violations repair reported as left.
 """
 
 from __future__ import annotations
@@ -59,10 +61,11 @@ def main(argv: list[str] | None = None) -> int:
         nodes.append(sum(1 for _ in walk(tree.root)))
         found = check(tree.root, palette)
         fixed = repair(tree.root, palette)
+        assert len(check(fixed.root, palette)) == len(fixed.remaining), entry.id
         before.append(len(found))
         after.append(len(fixed.remaining))
         for v in found:
-            missing[v.missing.split("(")[0]] += 1
+            missing[v.missing.split("(")[0].strip()] += 1
         for c in fixed.changes:
             changes[f"{c.change} {c.node.split('(')[0]}"] += 1
         if not found:
@@ -74,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
             rep = world_tick(repaired_tree, engine=engine, palette=palette).result.status
             success[f"{engine} raw"] += raw == "SUCCESS"
             success[f"{engine} repaired"] += rep == "SUCCESS"
+            if rep != "SUCCESS":
+                failures.append(f"{entry.id}: repaired tree ends {rep} in {engine}")
         if args.limit is None and len(before) % 200 == 0:
             print(f"  {len(before)} trees, {time.monotonic() - began:.0f} s", flush=True)
     n = len(before)

@@ -152,6 +152,20 @@ def test_fallback_action_makes_its_condition_true() -> None:
     assert check(sequence("s", [moved, cond("IsAt", "arm", "table")]), PALETTE) == []
 
 
+def test_fallback_of_conditions_only_needs_its_last() -> None:
+    sensed = fallback(
+        "f", [cond("IsAt", "lid", "jar"), Node(CONDITION, "Check the lid", id="Check")]
+    )
+    assert check(sequence("s", [sensed]), PALETTE) == []
+    for engine in ENGINES:
+        run = world_tick(TaskTree("t", sequence("s", [sensed])), engine=engine, palette=PALETTE)
+        assert run.result.status == "SUCCESS"
+    held = fallback("g", [cond("Check", "lid"), cond("IsHolding", "lid")])
+    (v,) = check(held, PALETTE)
+    assert v.missing == "holding(lid)"
+    assert skills(repair(held, PALETTE).root) == ["Check(lid)", "Pick(lid)", "IsHolding(lid)"]
+
+
 def test_guarded_drop_of_nothing_goes_with_its_guard() -> None:
     root = sequence(
         "s",

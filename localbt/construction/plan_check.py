@@ -168,8 +168,14 @@ class _Run:
 
     def fallback(self, node: Node, path: str) -> list[Node]:
         guards: list[tuple[Fact, dict[str, str]]] = []
+        last = len(node.children)
         for i, child in enumerate(node.children, 1):
             here = f"{path}/{child_segment(child, i)}"
+            if child.type == CONDITION and i == last:
+                # A Fallback of Conditions only: the last must hold, as in a Sequence.
+                kids = list(node.children)
+                kids[i - 1 : i] = _one(child, self.leaf(child, here))
+                return _rebuilt(node, kids)
             if child.type == CONDITION:
                 skill = self.semantic(child)
                 if skill is None:
@@ -187,7 +193,7 @@ class _Run:
             kids = list(node.children)
             kids[i - 1 : i] = _one(child, replaced)
             return _rebuilt(node, kids)
-        return [node]
+        return [node]  # pragma: no cover - the last child is a Condition or returned above
 
     # -- leaves ----------------------------------------------------------------------------
 

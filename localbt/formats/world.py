@@ -6,8 +6,8 @@ whose ``requires`` do not hold FAILS (and says which fact was missing), one that
 its ``effects``; a Condition that reads facts answers from the world. Neutral leaves keep the
 plain run's answers, except that a neutral Condition outside a Fallback's guard succeeds (a
 check the procedure expects to pass), so a tree that makes physical sense ticks to SUCCESS.
-When a Fallback's Action succeeds, its guarding Conditions hold, as the checker assumes
-(``localbt.construction.plan_check``). Works in both engines through their ``decide`` hook.
+When a Fallback's Action succeeds (a leaf outside the Fallback ticks next), its guarding
+Conditions hold, as the checker assumes (``localbt.construction.plan_check``). Works in both engines through their ``decide`` hook.
 """
 
 from __future__ import annotations
@@ -37,8 +37,16 @@ class WorldRun:
 class _Leaf:
     node: Node
     path: str
-    guard: bool = False  # a Condition before a Fallback's Action
-    then: list[tuple[Fact, dict[str, str]]] = field(default_factory=list)  # made true on success
+    guards: int | None = None  # the Fallback (index) whose Action this Condition guards
+
+
+@dataclass(frozen=True)
+class _Guarded:
+    """A Fallback's guard facts and the leaves of its guards and Action: once a leaf outside
+    them ticks, the Action has succeeded and the facts hold."""
+
+    facts: tuple[tuple[Fact, dict[str, str]], ...]
+    inside: frozenset[str]
 
 
 def _labelled(root: Node, leaves: dict[str, _Leaf]) -> Node:
@@ -56,31 +64,38 @@ def _labelled(root: Node, leaves: dict[str, _Leaf]) -> Node:
     return label(root, "root")
 
 
-def _last_leaf(node: Node) -> Node:
-    while not node.is_leaf and node.children:
-        node = node.children[-1]
-    return node
+def _leaf_names(node: Node) -> set[str]:
+    out, stack = set(), [node]
+    while stack:
+        n = stack.pop()
+        if n.is_leaf:
+            out.add(n.name)
+        stack.extend(n.children)
+    return out
 
 
-def _mark_guards(root: Node, leaves: dict[str, _Leaf], palette: Palette) -> None:
-    """Which Conditions guard a Fallback, and which leaf ends the Action that makes them true."""
+def _mark_guards(root: Node, leaves: dict[str, _Leaf], palette: Palette) -> list[_Guarded]:
+    """The Conditions that guard a Fallback's Action (those before it; in a Fallback of
+    Conditions only, all but the last), and what each Fallback makes true."""
+    out: list[_Guarded] = []
     stack = [root]
     while stack:
         node = stack.pop()
         stack.extend(node.children)
         if node.is_leaf or node.kind is not Category.CONTROL or not is_fallback(node):
             continue
+        kids = list(node.children)
+        act = next((i for i, c in enumerate(kids) if c.type != CONDITION), len(kids) - 1)
         facts: list[tuple[Fact, dict[str, str]]] = []
-        for child in node.children:
-            if child.type != CONDITION:
-                if child.is_leaf or child.children:
-                    leaves[_last_leaf(child).name].then.extend(facts)
-                break
-            leaves[child.name].guard = True
+        for child in kids[:act]:
+            leaves[child.name].guards = len(out)
             skill = semantic_skill(child, palette)
             if skill is not None:
                 values = port_values(child, skill)
                 facts.extend((f, values) for f in skill.requires)
+        inside = frozenset().union(*(_leaf_names(c) for c in kids[: act + 1]))
+        out.append(_Guarded(tuple(facts), inside))
+    return out
 
 
 def world_tick(
@@ -95,20 +110,35 @@ def world_tick(
     ``condition_status``: what a neutral Condition guarding a Fallback answers."""
     leaves: dict[str, _Leaf] = {}
     root = _labelled(tree.root, leaves)
-    _mark_guards(root, leaves, palette)
+    fallbacks = _mark_guards(root, leaves, palette)
     world = World(palette.capacity)
     failures: list[str] = []
+    pending: dict[int, _Guarded] = {}  # Fallbacks whose Action is running
+
+    def settle(name: str) -> None:
+        """A leaf outside a running Fallback ticks: that Fallback's Action succeeded."""
+        for k in [k for k, g in pending.items() if name not in g.inside]:
+            for fact, values in pending.pop(k).facts:
+                world.apply(fact, values)
 
     def decide(name: str, default: str) -> str:
         leaf = leaves.get(name)
         if leaf is None:
             return default
+        settle(name)
         skill = semantic_skill(leaf.node, palette)
         if leaf.node.type == CONDITION:
             if skill is None:
-                return condition_status if leaf.guard else "SUCCESS"
-            values = port_values(leaf.node, skill)
-            return "SUCCESS" if all(world.holds(f, values) for f in skill.requires) else "FAILURE"
+                said = condition_status if leaf.guards is not None else "SUCCESS"
+            else:
+                values = port_values(leaf.node, skill)
+                holds = all(world.holds(f, values) for f in skill.requires)
+                said = "SUCCESS" if holds else "FAILURE"
+            if leaf.guards is not None and said == "FAILURE":
+                pending[leaf.guards] = fallbacks[leaf.guards]
+            elif leaf.guards is not None:  # a guard holds: the Fallback succeeds without acting
+                pending.pop(leaf.guards, None)
+            return said
         if skill is not None:
             values = port_values(leaf.node, skill)
             missing = [f for f in skill.requires if not world.holds(f, values)]
@@ -120,8 +150,6 @@ def world_tick(
                 return "FAILURE"
             for fact in skill.effects:
                 world.apply(fact, values)
-        for fact, values in leaf.then:
-            world.apply(fact, values)
         return "SUCCESS"
 
     ran = tick(
