@@ -248,8 +248,19 @@ class _Run:
             return None
         args = self.world.bound(fact, values) or ()
         if fact.name == "free":
-            held = self.world.shown.get(self.world.held[0], self.world.held[0])
-            return self._use(_releasers(self.palette), {"object": held}, budget)
+            # Release the oldest held object until there is room (a Fallback's guard made true
+            # by its Action may have filled the gripper beyond its capacity).
+            out: list[Node] = []
+            for _ in range(len(self.world.held)):
+                if self.world.holds(fact, values):
+                    break
+                oldest = self.world.held[0]
+                held = self.world.shown.get(oldest, oldest)
+                chain = self._use(_releasers(self.palette), {"object": held}, budget)
+                if chain is None:
+                    return None
+                out.extend(chain)
+            return out if self.world.holds(fact, values) else None
         if fact.name == "holding" and fact.negated:
             return self._use(_releasers(self.palette), {"object": args[0]}, budget)
         if fact.name == "holding":
