@@ -152,6 +152,29 @@ def test_fallback_action_makes_its_condition_true() -> None:
     assert check(sequence("s", [moved, cond("IsAt", "arm", "table")]), PALETTE) == []
 
 
+def test_a_guard_made_true_can_overfill_the_gripper_and_repair_empties_it() -> None:
+    root = sequence(
+        "s",
+        [
+            leaf("Pick", "paper"),
+            fallback("f", [cond("IsHolding", "sneakers"), leaf("Move", "paper", "shoe")]),
+            leaf("Pick", "insoles"),
+        ],
+    )
+    (v,) = check(root, PALETTE)
+    assert v.missing == "a free gripper (it holds paper, sneakers)"
+    fixed = repair(root, PALETTE)
+    assert skills(fixed.root)[-3:] == [
+        "Place(paper, its place)",
+        "Place(sneakers, its place)",
+        "Pick(insoles)",
+    ]
+    assert fixed.remaining == () and check(fixed.root, PALETTE) == []
+    for engine in ENGINES:
+        run = world_tick(TaskTree("t", fixed.root), engine=engine, palette=PALETTE)
+        assert run.result.status == "SUCCESS"
+
+
 def test_fallback_of_conditions_only_needs_its_last() -> None:
     sensed = fallback(
         "f", [cond("IsAt", "lid", "jar"), Node(CONDITION, "Check the lid", id="Check")]
