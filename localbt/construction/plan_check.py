@@ -87,16 +87,13 @@ class PlanResult:
 
     def figures(self, palette: Palette) -> dict[str, Any]:
         """What tree.json records: the palette, violations before and after repair, the changes."""
-        out: dict[str, Any] = {
-            "palette": palette.name,
-            "violations": len(self.violations),
-            "after_repair": len(self.remaining) if self.repaired else None,
-            "found": [v.to_json() for v in self.violations],
-            "changes": [c.to_json() for c in self.changes],
-        }
-        if not self.repaired:
+        out: dict[str, Any] = {"palette": palette.name, "violations": len(self.violations)}
+        if self.repaired:
+            out["after_repair"] = len(self.remaining)
+        else:
             out["repair"] = False
-            del out["after_repair"]
+        out["found"] = [v.to_json() for v in self.violations]
+        out["changes"] = [c.to_json() for c in self.changes]
         return out
 
 
@@ -124,6 +121,7 @@ def shown_node(node: Node, skill: Skill | None = None) -> str:
 
 
 def is_fallback(node: Node) -> bool:
+    """A Fallback of any spelling, a custom control included by its portable stand-in."""
     if node.type in FALLBACKS:
         return True
     return (
