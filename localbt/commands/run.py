@@ -67,19 +67,10 @@ def run(
         return pipelines[key]
 
     def model_identity(name: str | None) -> Any:
-        """A model name in a job's fingerprint: the file it resolves to and its digest or stamp."""
-        from localbt.errors import LocalBTError
+        """A model name in a job's fingerprint: its name and its file's content hash."""
         from localbt.llm import presets
 
-        key = name or model
-        try:
-            found = presets.resolve(key, create=False)
-            if found.sha256:
-                return {"name": found.name, "sha256": found.sha256}
-            stat = found.path.stat()
-        except (LocalBTError, OSError):
-            return {"name": key}
-        return {"name": found.name, "file": str(found.path), "size": stat.st_size, "mtime_ns": stat.st_mtime_ns}
+        return presets.identity(name or model)
 
     def manifest_extra() -> dict[str, Any]:
         from localbt.batch.manifest import describe_environment

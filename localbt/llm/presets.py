@@ -197,15 +197,25 @@ def _remember(path: Path, digest: str) -> None:
         pass
 
 
+#: Digests computed by this process, by (path, size, mtime): a batch asks once per job, and a
+#: read-only cache folder must not cost a re-hash of a large GGUF per job.
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
 def file_sha256(path: Path, *, fresh: bool = False) -> str:
     """The file's sha256, from the stamp cache unless the file changed (or ``fresh``)."""
     name, sig = _key(path)
+    memo = (name, sig[0], sig[1])
     if not fresh:
+        if memo in _DIGESTS:
+            return _DIGESTS[memo]
         entry = _stamps().get(name)
         if entry and entry.get("stat") == sig:
-            return str(entry["sha256"])
+            _DIGESTS[memo] = str(entry["sha256"])
+            return _DIGESTS[memo]
     digest = sha256_file(path)
     _remember(path, digest)
+    _DIGESTS[memo] = digest
     return digest
 
 
@@ -254,6 +264,20 @@ def resolve(name_or_path: str | None = None, *, create: bool = True) -> ModelFil
             return ModelFile(name, candidate.resolve(), guess_prompting(candidate), None)
     known = ", ".join([p.name for p in presets()] + [p.stem for p in user_models()])
     raise ModelError(f"unknown model {name!r}: not a preset or a GGUF file (known: {known})")
+
+
+def identity(name_or_path: str | None) -> dict[str, str]:
+    """What a model name stands for in a batch job's fingerprint: the name and the file's
+    content hash (a preset's recorded sha256; a user's GGUF hashed once, then remembered by
+    path, size and mtime). A file touched, copied or moved keeps its identity, one rewritten
+    with other weights does not. A name that resolves to no readable file is the name alone
+    (the job then fails on the model and is redone next time)."""
+    try:
+        found = resolve(name_or_path, create=False)
+        digest = found.sha256 or file_sha256(found.path)
+    except (ModelError, OSError):
+        return {"name": str(name_or_path or default_name())}
+    return {"name": found.name, "sha256": digest}
 
 
 def _check_gguf_header(model: ModelFile) -> None:
