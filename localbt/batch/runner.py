@@ -151,9 +151,11 @@ def _fsync_dir(folder: Path) -> None:
         os.close(fd)
 
 
-def write_job_files(folder: Path, result: GenerationResultLike) -> None:
-    """Every file of one result into ``folder``, each written atomically."""
-    for name, text in render_job_files(result).items():
+def write_job_files(
+    folder: Path, result: GenerationResultLike, files: Mapping[str, str] | None = None
+) -> None:
+    """Every file of one result (``files``: already rendered) into ``folder``, each atomically."""
+    for name, text in (files if files is not None else render_job_files(result)).items():
         atomic_write_text(folder / name, text)
     picture = _picture(result.tree)
     if picture is not None:
@@ -162,16 +164,24 @@ def write_job_files(folder: Path, result: GenerationResultLike) -> None:
 
 
 def write_job(out: Path, job: Job, result: GenerationResultLike, print_: str | None = None) -> Path:
-    """Write every file of ``job`` into a marked partial folder, then rename it into place."""
+    """Write every file of ``job`` into a marked partial folder, then rename it into place.
+
+    The files are rendered first (a tree no format can carry fails before a folder exists), and
+    a write that fails (a full disk) removes the partial folder: a failed job leaves nothing."""
     final = out / job.id
     outdir.check_replaceable(final)  # before the work of writing, not after
+    files = render_job_files(result)
     partial = out / f"{PARTIAL_PREFIX}{job.id}"
     if partial.is_dir() and not partial.is_symlink() and not any(partial.iterdir()):
         partial.rmdir()  # killed between mkdir and marking
     outdir.remove_own(partial)
     partial.mkdir(parents=True)
-    outdir.mark(partial, job.id, print_)
-    write_job_files(partial, result)
+    try:
+        outdir.mark(partial, job.id, print_)
+        write_job_files(partial, result, files)
+    except Exception:
+        shutil.rmtree(partial, ignore_errors=True)
+        raise
     _commit_job_dir(partial, final)
     return final
 
