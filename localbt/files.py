@@ -85,3 +85,21 @@ def read_text_file(path: str | os.PathLike[str], kind: TextFileKind = TEXT_FILE)
         line = data[: exc.start].count(b"\n") + 1
         message = kind.not_utf8.format(path=p, offset=exc.start, line=line, byte=data[exc.start])
         raise kind.content_error(message) from None
+
+
+def yaml_error(exc: Exception, source: str | os.PathLike[str], text: str) -> str:
+    """One line for a YAML error: ``source:line:column: invalid YAML: problem``.
+
+    PyYAML's own ``str()`` spans several lines (the problem, then ``in "<unicode string>",
+    line ...``), and a reader error (a control character) has no mark, only a character offset.
+    """
+    mark = getattr(exc, "problem_mark", None)
+    where = str(source)
+    if mark is not None:
+        where += f":{mark.line + 1}:{mark.column + 1}"
+    elif isinstance(getattr(exc, "position", None), int):
+        offset = exc.position  # type: ignore[attr-defined]
+        line = text.count("\n", 0, offset) + 1
+        where += f":{line}:{offset - (text.rfind(chr(10), 0, offset) + 1) + 1}"
+    problem = getattr(exc, "problem", None) or str(exc).split("\n", 1)[0]
+    return f"{where}: invalid YAML: {problem}"

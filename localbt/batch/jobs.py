@@ -18,7 +18,7 @@ import yaml
 
 from localbt.construction.expansion import STRATEGIES
 from localbt.errors import FormatError, UsageError, shown
-from localbt.files import TextFileKind, read_text_file
+from localbt.files import TextFileKind, read_text_file, yaml_error
 from localbt.generation.grammar import MAX_PHASES
 from localbt.text import slug
 
@@ -185,9 +185,7 @@ def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
     except RecursionError:
         raise FormatError(f"{p}: invalid YAML: nested too deep") from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
-        raise FormatError(f"{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+        raise FormatError(yaml_error(exc, p, text)) from None
     if root is None:
         return []
     if isinstance(root, yaml.MappingNode):

@@ -140,7 +140,7 @@ def load_profile(path: str | Path) -> RobotProfile:
         return profile_of_palette(load_palette(p))
     if not isinstance(data, dict):
         raise FormatError(f"{p}: a robot profile must be a mapping with 'verbs'")
-    unknown = sorted(set(data) - {"name", "verbs", "threshold", "encoding"})
+    unknown = sorted(map(str, set(data) - {"name", "verbs", "threshold", "encoding"}))
     if unknown:
         raise FormatError(f"{p}: unknown field(s) {', '.join(unknown)}")
     name = data.get("name", p.stem)

@@ -24,7 +24,7 @@ from typing import Any
 import yaml
 
 from localbt.errors import FormatError, LocalBTError, UsageError
-from localbt.files import TextFileKind, read_text_file
+from localbt.files import TextFileKind, read_text_file, yaml_error
 from localbt.formats import xmlsafe
 
 ACTION_KIND = "Action"
@@ -228,7 +228,7 @@ def _port(raw: Any, where: str, field_name: str) -> Port:
         raw = {"name": raw}
     if not isinstance(raw, dict) or not isinstance(raw.get("name"), str):
         raise _fail(where, field_name, "must be a port name or a mapping with 'name'")
-    unknown = sorted(set(raw) - {"name", "direction", "description", "default"})
+    unknown = sorted(map(str, set(raw) - {"name", "direction", "description", "default"}))
     if unknown:
         raise _fail(where, field_name, f"has unknown key(s) {', '.join(unknown)}")
     direction = raw.get("direction", "in")
@@ -253,7 +253,7 @@ def _skill(raw: Any, where: str, index: int) -> Skill:
     at = f"skills[{index}]"
     if not isinstance(raw, dict):
         raise _fail(where, at, "must be a mapping with 'id'")
-    unknown = sorted(set(raw) - _SKILL_KEYS)
+    unknown = sorted(map(str, set(raw) - _SKILL_KEYS))
     if unknown:
         raise _fail(where, at, f"has unknown key(s) {', '.join(unknown)}")
     ident = raw.get("id")
@@ -298,7 +298,7 @@ def palette_from_data(data: Any, where: str, default_name: str) -> Palette:
     """A palette from parsed YAML/JSON; errors name ``where`` and the field."""
     if not isinstance(data, dict):
         raise FormatError(f"{where}: a palette must be a mapping with 'skills'")
-    unknown = sorted(set(data) - _PALETTE_KEYS)
+    unknown = sorted(map(str, set(data) - _PALETTE_KEYS))
     if unknown:
         raise FormatError(f"{where}: unknown field(s) {', '.join(unknown)}")
     name = data.get("name", default_name)
@@ -421,9 +421,7 @@ def parse_mapping(text: str, p: Path) -> Any:
     except RecursionError:
         raise FormatError(f"{p}: invalid YAML: nested too deep") from None
     except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f":{mark.line + 1}:{mark.column + 1}" if mark is not None else ""
-        raise FormatError(f"{p}{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+        raise FormatError(yaml_error(exc, p, text)) from None
 
 
 @functools.lru_cache(maxsize=1)
