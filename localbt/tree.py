@@ -12,11 +12,16 @@ ports=(("goal", "{goal}"),))``. Control and decorator nodes use their BehaviorTr
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from localbt.errors import ValidationError
+
+#: A port name the BehaviorTree.CPP writer can put in an attribute (ASCII, as BehaviorTree.CPP
+#: itself reads port names); the readers refuse others, so validate, export and tick agree.
+PORT_NAME_RE = re.compile(r"\A[A-Za-z_][A-Za-z0-9_.\-]*\Z")
 
 
 class Category(str, enum.Enum):
@@ -275,3 +280,10 @@ def validate(root: Node) -> None:
             raise ValidationError(f"{node.type} has no children", path=path)
         if kind is Category.DECORATOR and n != 1:
             raise ValidationError(f"decorator {node.type} needs exactly 1 child, has {n}", path=path)
+        for key, _ in node.ports:
+            if not PORT_NAME_RE.match(key) or key == "name":
+                raise ValidationError(
+                    f"port name {key!r} is not one BehaviorTree.CPP XML can carry (letters, "
+                    "digits, '_', '.', '-', not starting with a digit; not 'name')",
+                    path=path,
+                )

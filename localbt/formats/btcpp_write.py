@@ -53,7 +53,7 @@ from localbt.tree import (
     walk,
 )
 
-_XML_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_.\-]*$")
+_XML_NAME = re.compile(r"\A[A-Za-z_][A-Za-z0-9_.\-]*\Z")
 _BAD_CHARS = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
 _SWITCH = re.compile(r"^Switch(\d)$")
 #: What BehaviorTree.CPP 4 (``findForbiddenChar``) and Groot2 refuse in node IDs and port names:
