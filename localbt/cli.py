@@ -14,7 +14,7 @@ import click
 
 from localbt.commands import LazyGroup
 from localbt.config import VERSION
-from localbt.errors import LocalBTError
+from localbt.errors import LocalBTError, one_line
 
 
 @click.group(
@@ -36,7 +36,7 @@ def main(argv: list[str] | None = None) -> int:
         # Outside standalone mode click *returns* the code of ``ctx.exit(n)`` / ``Exit(n)``.
         code = cli.main(args=argv, prog_name="localbt", standalone_mode=False)
     except LocalBTError as exc:
-        click.echo(f"localbt: error: {exc}", err=True)
+        click.echo(f"localbt: error: {one_line(str(exc))}", err=True)
         return exc.exit_code
     except click.exceptions.Abort:
         click.echo("localbt: aborted", err=True)

@@ -35,6 +35,14 @@ def shown(value: object, limit: int = SHOWN_LIMIT) -> str:
     return text
 
 
+def one_line(text: str) -> str:
+    """``text`` with its line breaks and other control characters escaped (``\\n``): a node
+    name or a file's text inside a message must not break the one-line error contract."""
+    if text.isprintable():
+        return text
+    return "".join(ch if ch.isprintable() or ch == " " else repr(ch)[1:-1] for ch in text)
+
+
 class LocalBTError(Exception):
     """Base class of every error localbt reports to a user."""
 
@@ -77,7 +85,7 @@ class ValidationError(LocalBTError):
 
     def __init__(self, message: str, *, path: str | None = None) -> None:
         self.path = path
-        super().__init__(f"{path}: {message}" if path else message)
+        super().__init__(f"{one_line(path)}: {message}" if path else message)
 
 
 class FormatError(LocalBTError):
