@@ -27,7 +27,7 @@ from localbt.formats import treejson
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
 
 #: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
-ID_PATTERN = re.compile(r"^[a-z0-9]+(?:-[a-z0-9]+)*$")
+ID_PATTERN = re.compile(r"\A[a-z0-9]+(?:-[a-z0-9]+)*\Z")
 
 #: Domains are short slugs too (``assembly``, ``cooking``, ...).
 DOMAIN_PATTERN = ID_PATTERN
