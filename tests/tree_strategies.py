@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 from hypothesis import strategies as st
 
 from localbt.tree import ACTION, CONDITION, Category, Node, SourceRef, TaskTree, validate
@@ -41,8 +43,10 @@ def leaf(draw: st.DrawFn, *, with_ids: bool = True) -> Node:
     return Node(kind, name, (), node_id, ports)
 
 
+@functools.lru_cache(maxsize=2)
 def nodes(*, imported: bool = True) -> st.SearchStrategy[Node]:
-    """Random valid trees; ``imported=False`` keeps to generated-tree node types."""
+    """Random valid trees; ``imported=False`` keeps to generated-tree node types. Built once
+    per argument: a strategy built anew for every draw costs more than the draw itself."""
     leaves = leaf(with_ids=imported)
 
     def extend(children: st.SearchStrategy[Node]) -> st.SearchStrategy[Node]:

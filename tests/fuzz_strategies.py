@@ -1,0 +1,1016 @@
+"""Fuzzing: strategies for every input a user hands localbt, and the checks run on each.
+
+Each input kind is a hypothesis strategy of *texts* (valid-looking documents built from the
+format's own vocabulary, then broken by a few random mutations) and a check that feeds one text
+to the command that reads it, in-process (``localbt.cli.main``), and asserts what the issue asks
+of every input: no traceback (exit 0, or 1/2 with a last stderr line ``localbt: error: ...``),
+nothing written outside the output folder, no half-written file, and a bound on each example's
+time and memory. ``KINDS`` lists them for the property tests (``tests/test_fuzz_inputs.py``) and
+for the long run (``scripts/fuzz_long.py``), so the two never drift apart.
+
+The number of examples per kind is ``LOCALBT_FUZZ_EXAMPLES`` (default: the in-suite profile).
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import functools
+import io
+import json
+import os
+import resource
+import shutil
+import signal
+import string
+import tempfile
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+from hypothesis import strategies as st
+
+from localbt.cli import main
+
+#: Examples per kind in the suite; the long profile sets the environment variable to 10000.
+EXAMPLES = int(os.environ.get("LOCALBT_FUZZ_EXAMPLES", "200"))
+#: One example's bounds: wall-clock seconds, and growth of the process's peak RSS in MiB.
+TIME_LIMIT = float(os.environ.get("LOCALBT_FUZZ_SECONDS", "20"))
+MEMORY_LIMIT_MB = 512
+#: A KB id known to the shipped KB: jobs and generate name it so no encoder is loaded.
+SOURCE_ID = "tea-making"
+
+
+class _Expired(BaseException):
+    """Raised inside an example by the timer signal: a ``BaseException``, so that no
+    ``except Exception`` of the code under test (the batch runner has one) swallows it."""
+
+
+class Hang(AssertionError):
+    """An example ran longer than ``TIME_LIMIT``."""
+
+
+class Leak(AssertionError):
+    """An example raised the process's peak memory by more than ``MEMORY_LIMIT_MB``."""
+
+
+def _peak_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+@contextlib.contextmanager
+def bounded(seconds: float = TIME_LIMIT) -> Iterator[None]:
+    """Raise ``Hang`` in the example after ``seconds``; ``Leak`` when its peak RSS grew too much."""
+
+    def expire(signum: int, frame: object) -> None:
+        raise _Expired
+
+    before = _peak_mb()
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    except _Expired:
+        raise Hang(f"example ran longer than {seconds} s") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    grown = _peak_mb() - before
+    if grown > MEMORY_LIMIT_MB:
+        raise Leak(f"example raised peak memory by {grown:.0f} MiB")
+
+
+@dataclass
+class Ran:
+    """One in-process run of ``localbt``: exit code and what it printed."""
+
+    argv: list[str]
+    code: int
+    out: str
+    err: str
+
+
+def cli(argv: list[str]) -> Ran:
+    """Run ``localbt ARGV`` in-process and check its exit contract (no traceback, one line)."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    ran = Ran(argv, code, out.getvalue(), err.getvalue())
+    assert "Traceback" not in ran.err, ran
+    assert code in (0, 1, 2), ran
+    if code != 0 and not (argv[0] == "run" and "localbt: error:" not in ran.err):
+        lines = ran.err.rstrip("\n").split("\n")
+        assert lines[-1].startswith("localbt: error: "), ran
+    return ran
+
+
+def snapshot(root: Path) -> dict[str, bytes]:
+    """Every file under ``root`` and its content (the example folders are small)."""
+    files: dict[str, bytes] = {}
+    for path in sorted(root.rglob("*")):
+        if path.is_file() and not path.is_symlink():
+            files[str(path.relative_to(root))] = path.read_bytes()
+    return files
+
+
+def assert_only_changed(before: dict[str, bytes], after: dict[str, bytes], inside: str) -> None:
+    """Nothing outside ``inside`` (a top-level folder of the example) changed, and no temporary
+    file of an atomic write was left anywhere."""
+    for name in set(before) | set(after):
+        if not name.startswith(inside + os.sep):
+            assert before.get(name) == after.get(name), f"{name} changed outside {inside}"
+        assert not (Path(name).name.startswith(".") and name.endswith(".tmp")), name
+
+
+def _scratch() -> str | None:
+    """Where example folders go: memory (``/dev/shm``) where there is one, as each example's
+    fsyncs and removals on a real disk cost more than the example itself."""
+    shm = Path("/dev/shm")
+    return str(shm) if shm.is_dir() and os.access(shm, os.W_OK) else None
+
+
+SCRATCH = _scratch()
+
+
+@contextlib.contextmanager
+def workdir() -> Iterator[Path]:
+    """A fresh folder per example (hypothesis reuses no pytest fixture between examples)."""
+    path = Path(tempfile.mkdtemp(prefix="localbt-fuzz-", dir=SCRATCH))
+    try:
+        yield path
+    finally:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+# --- mutations --------------------------------------------------------------------------------
+
+#: Pieces that broke parsers before, or that a parser must refuse without a traceback.
+HOSTILE = [
+    "\x00",
+    "\ufeff",
+    "\r",
+    "\r\n",
+    "\t",
+    "\u2028",
+    "\\ud800",
+    "\\u0000",
+    "\\n",
+    "\\",
+    '"',
+    "'",
+    "NaN",
+    "-Infinity",
+    "1e999",
+    "9" * 400,
+    "-0",
+    "null",
+    "true",
+    "[]",
+    "{}",
+    "[",
+    "]",
+    "{",
+    "}",
+    ",",
+    ":",
+    "#",
+    "- ",
+    "? ",
+    "&a ",
+    "*a",
+    "!!python/object/apply:os.system",
+    "!!binary",
+    "---",
+    "...",
+    "%YAML 1.1\n",
+    "<",
+    ">",
+    "&",
+    "&amp;",
+    "&#0;",
+    "&#x110000;",
+    "&lt;",
+    "&undefined;",
+    '<!DOCTYPE r [<!ENTITY e "xxxxxxxx">]>',
+    "<![CDATA[x]]>",
+    "<!-- c -->",
+    "<?pi x?>",
+    '<?xml version="1.0" encoding="latin-1"?>',
+    "</root>",
+    '<SubTree ID="M"/>',
+    '<BehaviorTree ID="M">',
+    "</BehaviorTree>",
+    "<Sequence>",
+    "</Sequence>",
+    '<Repeat num_cycles="-1">',
+    "</Repeat>",
+    'num_cycles="99999999999999999999"',
+    ' ID=""',
+    ' name=""',
+    ' _autoremap="true"',
+    ' main_tree_to_execute="M"',
+    ' BTCPP_format="3"',
+    "{goal}",
+    "{",
+    "../",
+    "/etc/passwd",
+    "Phase 1.",
+    "Step 1. ",
+    ";",
+    ".",
+    " in 0 phases",
+    " in 99999999999999999999 phases",
+    ", only use the following verb: ",
+    " with ",
+    "é",
+    "\u202e",
+    "😀",
+]
+
+
+@st.composite
+def mutated(draw: st.DrawFn, base: st.SearchStrategy[str], max_mutations: int = 3) -> str:
+    """``base`` text, sometimes left valid, else broken by cuts, inserts, duplications."""
+    text = draw(base)
+    for _ in range(draw(st.integers(0, max_mutations))):
+        n = len(text)
+        i = draw(st.integers(0, n))
+        op = draw(st.sampled_from(["cut", "insert", "insert", "dup", "truncate", "char"]))
+        if op == "cut":
+            j = draw(st.integers(i, min(n, i + 40)))
+            text = text[:i] + text[j:]
+        elif op == "insert":
+            piece = draw(st.sampled_from(HOSTILE) | st.text(max_size=6))
+            text = text[:i] + piece + text[i:]
+        elif op == "dup":
+            j = draw(st.integers(i, min(n, i + 80)))
+            text = text[:j] + text[i:j] * draw(st.integers(1, 4)) + text[j:]
+        elif op == "truncate":
+            text = text[:i]
+        else:
+            text = text[:i] + draw(st.characters()) + text[i + 1 :]
+    return text
+
+
+# --- vocabularies -----------------------------------------------------------------------------
+
+WORD = st.sampled_from(
+    "pick place the cup on table open door robot gripper box screw fan pour tea water move to "
+    "and wait until it is Pick Place".split()
+)
+WORDS = st.lists(WORD, min_size=1, max_size=6).map(" ".join)
+SHORT_TEXT = st.text(max_size=12)
+_ID_CHARS = string.ascii_letters + string.digits + "_"
+#: Node-ID-like words (some start with a digit: not an ID, as a stranger's file may have).
+IDENT = st.sampled_from(["Pick", "Place", "M", "T1", "IsHolding", "x"]) | st.text(
+    alphabet=_ID_CHARS, min_size=1, max_size=8
+)
+SLUG = st.sampled_from(["tea", "wheel-assembly", "a-1"]) | st.text(
+    alphabet=string.ascii_lowercase + string.digits + "-", min_size=1, max_size=12
+)
+NUMBER_TEXT = st.sampled_from(["0", "1", "2", "3", "-1", "10", "1.5", "x", "", "99999999999"])
+ATTR_VALUE = WORDS | IDENT | NUMBER_TEXT | SHORT_TEXT | st.sampled_from(["{goal}", "true"])
+
+#: JSON scalars of every type, for fields that expect one of them.
+JSON_SCALAR = (
+    st.none()
+    | st.booleans()
+    | st.integers(-(2**70), 2**70)
+    | st.floats(allow_nan=False, allow_infinity=False)
+    | WORDS
+    | SHORT_TEXT
+)
+JSON_ANY = st.recursive(
+    JSON_SCALAR,
+    lambda kids: st.lists(kids, max_size=3) | st.dictionaries(SHORT_TEXT, kids, max_size=3),
+    max_leaves=6,
+)
+
+
+# --- localbt.tree/1 and /2 JSON ---------------------------------------------------------------
+
+NODE_TYPES = [
+    "Action",
+    "Condition",
+    "Sequence",
+    "Fallback",
+    "Parallel",
+    "Inverter",
+    "Repeat",
+    "RetryUntilSuccessful",
+    "ReactiveSequence",
+    "PipelineSequence",
+    "MyNode",
+    "SubTree",
+    "",
+]
+
+
+def _node_json(leaf_only: bool = False) -> st.SearchStrategy[dict[str, Any]]:
+    def node(children: st.SearchStrategy[Any] | None) -> st.SearchStrategy[dict[str, Any]]:
+        fields: dict[str, st.SearchStrategy[Any]] = {
+            "type": st.sampled_from(NODE_TYPES) | JSON_SCALAR,
+            "name": WORDS | JSON_SCALAR,
+        }
+        optional: dict[str, st.SearchStrategy[Any]] = {
+            "id": IDENT | JSON_SCALAR,
+            "skill": st.sampled_from(["Pick", "Place", "Open", "Nope"]) | JSON_SCALAR,
+            "category": st.sampled_from(["control", "decorator", "action", "x"]) | JSON_SCALAR,
+            "ports": st.dictionaries(IDENT, ATTR_VALUE | JSON_SCALAR, max_size=2) | JSON_ANY,
+            "args": st.dictionaries(st.sampled_from(["object", "target", "x"]), WORDS, max_size=2)
+            | JSON_ANY,
+            "x_note": JSON_ANY,
+        }
+        if children is not None:
+            optional["children"] = st.lists(children, max_size=4) | JSON_SCALAR
+        return st.fixed_dictionaries(fields, optional=optional)
+
+    leaf = node(None)
+    if leaf_only:
+        return leaf
+    return st.recursive(leaf, node, max_leaves=10)
+
+
+@st.composite
+def _tree_doc(draw: st.DrawFn) -> dict[str, Any]:
+    doc = draw(
+        st.fixed_dictionaries(
+            {
+                "format": st.sampled_from(["localbt.tree/1", "localbt.tree/2"])
+                | st.sampled_from(["localbt.tree/3", "", None, 1]),
+                "task": WORDS | JSON_SCALAR,
+            },
+            optional={
+                "id": SLUG | JSON_SCALAR,
+                "domain": SLUG | JSON_SCALAR,
+                "description": WORDS | JSON_SCALAR,
+                "source": st.none()
+                | st.fixed_dictionaries(
+                    {"id": SLUG, "task": WORDS},
+                    optional={"score": st.floats(-1, 1) | JSON_SCALAR, "x": JSON_SCALAR},
+                )
+                | JSON_SCALAR,
+                "x_extra": JSON_ANY,
+            },
+        )
+    )
+    if draw(st.integers(0, 9)):
+        doc["root"] = draw(_node_json())
+    return doc
+
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@functools.lru_cache(maxsize=1)
+def _seed_json() -> tuple[str, ...]:
+    """Real tree files to mutate: every 8th entry of the shipped KB (sorted, so fixed)."""
+    return tuple(p.read_text(encoding="utf-8") for p in sorted((REPO / "kb").glob("*.json"))[::8])
+
+
+@functools.lru_cache(maxsize=1)
+def _seed_xml() -> tuple[str, ...]:
+    """Real BehaviorTree.CPP files to mutate: the BTGenBot data set's trees (Nav2 and others)."""
+    data = json.loads((REPO / "tests" / "data" / "btgenbot" / "bt_dataset.json").read_text("utf-8"))
+    return tuple(item["output"] for item in data[::3] if "<root" in item.get("output", ""))
+
+
+def _valid_tree_json() -> st.SearchStrategy[str]:
+    """Random valid trees (``tree_strategies``) and real KB files, as localbt.tree JSON."""
+    from tree_strategies import task_trees
+
+    from localbt.formats import treejson
+
+    return task_trees().map(treejson.dumps) | st.sampled_from(_seed_json())
+
+
+def _dump_json(doc: Any) -> str:
+    return json.dumps(doc, indent=2, ensure_ascii=False)
+
+
+TREE_JSON = mutated(_valid_tree_json() | _tree_doc().map(_dump_json))
+
+
+# --- BehaviorTree.CPP XML ---------------------------------------------------------------------
+
+XML_TAGS = [
+    "Sequence",
+    "Fallback",
+    "ReactiveSequence",
+    "ReactiveFallback",
+    "SequenceStar",
+    "Parallel",
+    "Inverter",
+    "ForceSuccess",
+    "Repeat",
+    "RetryUntilSuccessful",
+    "RetryUntilSuccesful",
+    "KeepRunningUntilFailure",
+    "Timeout",
+    "Delay",
+    "Switch2",
+    "IfThenElse",
+    "WhileDoElse",
+    "Action",
+    "Condition",
+    "Control",
+    "Decorator",
+    "SubTree",
+    "SubTreePlus",
+    "AlwaysSuccess",
+    "SetBlackboard",
+    "Script",
+    "ScriptCondition",
+    "Sleep",
+    "Pick",
+    "IsHolding",
+    "MoveArm",
+    "PipelineSequence",
+    "RecoveryNode",
+    "BlackboardCheckInt",
+    "Precondition",
+]
+XML_ATTRS = [
+    "ID",
+    "name",
+    "num_cycles",
+    "num_attempts",
+    "success_count",
+    "failure_count",
+    "success_threshold",
+    "failure_threshold",
+    "msec",
+    "delay_msec",
+    "variable",
+    "case_1",
+    "code",
+    "value",
+    "output_key",
+    "_autoremap",
+    "__shared_blackboard",
+    "_localbt_type",
+    "_p.object",
+    "object",
+    "target",
+    "goal",
+    "if",
+    "else",
+]
+
+
+def _escape(text: str) -> str:
+    return (
+        text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+    )
+
+
+def _render(tag: str, attrs: dict[str, str], kids: list[str], text: str | None) -> str:
+    opening = tag + "".join(f' {k}="{_escape(v)}"' for k, v in attrs.items())
+    body = "".join(kids) + (_escape(text) if text else "")
+    return f"<{opening}>{body}</{tag}>" if body else f"<{opening}/>"
+
+
+_TAG = st.sampled_from(XML_TAGS) | IDENT
+_ATTRS = st.dictionaries(st.sampled_from(XML_ATTRS) | IDENT, ATTR_VALUE | IDENT, max_size=3)
+_TEXT = st.none() | st.none() | st.none() | WORDS
+#: One element of a tree, with children, as text.
+ELEMENT = st.recursive(
+    st.builds(_render, _TAG, _ATTRS, st.just([]), _TEXT),
+    lambda kids: st.builds(_render, _TAG, _ATTRS, st.lists(kids, max_size=3), _TEXT),
+    max_leaves=12,
+)
+
+
+@st.composite
+def _btcpp_doc(draw: st.DrawFn) -> str:
+    version = draw(
+        st.sampled_from(['BTCPP_format="4"', 'BTCPP_format="3"', "", 'BTCPP_format="x"'])
+    )
+    ids = draw(
+        st.lists(st.sampled_from(["M", "T1", "T2"]) | IDENT, min_size=1, max_size=3, unique=True)
+    )
+    main = draw(
+        st.sampled_from([f' main_tree_to_execute="{ids[0]}"', "", ' main_tree_to_execute="Z"'])
+    )
+    trees = "".join(f'<BehaviorTree ID="{i}">{draw(ELEMENT)}</BehaviorTree>' for i in ids)
+    model = ""
+    if draw(st.booleans()):
+        model = draw(_tree_nodes_model())
+    decl = draw(st.sampled_from(['<?xml version="1.0" encoding="UTF-8"?>\n', "", "<!-- c -->"]))
+    return f"{decl}<root {version}{main}>{trees}{model}</root>\n"
+
+
+@st.composite
+def _tree_nodes_model(draw: st.DrawFn) -> str:
+    parts = []
+    for _ in range(draw(st.integers(0, 4))):
+        kind = draw(
+            st.sampled_from(["Action", "Condition", "Control", "Decorator", "SubTree", "X"])
+        )
+        ident = draw(st.sampled_from(["Pick", "Place", "IsHolding", "MoveArm", ""]) | IDENT)
+        ports = []
+        for _ in range(draw(st.integers(0, 2))):
+            tag = draw(st.sampled_from(["input_port", "output_port", "inout_port", "port"]))
+            name = _escape(draw(IDENT | SHORT_TEXT))
+            default = f' default="{_escape(draw(WORDS))}"' if draw(st.booleans()) else ""
+            ports.append(f'<{tag} name="{name}"{default}>{_escape(draw(WORDS))}</{tag}>')
+        parts.append(f'<{kind} ID="{_escape(ident)}">{"".join(ports)}</{kind}>')
+    return f"<TreeNodesModel>{''.join(parts)}</TreeNodesModel>"
+
+
+def _valid_xml() -> st.SearchStrategy[str]:
+    from tree_strategies import task_trees
+
+    from localbt.formats.btcpp_write import to_xml
+
+    return st.sampled_from(_seed_xml()) | st.builds(
+        lambda t, portable, mode: to_xml(t, portable=portable, subtrees=mode),
+        task_trees(),
+        st.booleans(),
+        st.sampled_from(["inline", "keep", "phases"]),
+    )
+
+
+TREE_XML = mutated(_valid_xml() | _btcpp_doc())
+
+
+# --- palettes ---------------------------------------------------------------------------------
+
+
+_PORT = st.sampled_from(["object", "target", "until", "name", "ID", "9x"]) | st.fixed_dictionaries(
+    {"name": st.sampled_from(["object", "target"]) | JSON_SCALAR},
+    optional={
+        "direction": st.sampled_from(["in", "out", "inout", "sideways"]) | JSON_SCALAR,
+        "description": WORDS | JSON_SCALAR,
+        "default": WORDS | JSON_SCALAR,
+        "x": JSON_SCALAR,
+    },
+)
+_SKILL = st.fixed_dictionaries(
+    {"id": st.sampled_from(["Pick", "Place", "OpenDoor", "IsHolding", "9bad"]) | JSON_SCALAR},
+    optional={
+        "kind": st.sampled_from(["Action", "Condition", "Control"]) | JSON_SCALAR,
+        "ports": st.lists(_PORT, max_size=3) | JSON_SCALAR,
+        "verbs": st.lists(WORD | JSON_SCALAR, max_size=3) | WORDS | JSON_SCALAR,
+        "phrase": st.sampled_from(["Pick up the {object}", "Go to {target}", "{nope}"])
+        | JSON_SCALAR,
+        "description": WORDS | JSON_SCALAR,
+        "default": JSON_SCALAR,
+        "x": JSON_SCALAR,
+    },
+)
+_PALETTE = st.fixed_dictionaries(
+    {"skills": st.lists(_SKILL, max_size=4) | JSON_SCALAR},
+    optional={
+        "name": WORDS | JSON_SCALAR,
+        "decompositions": st.dictionaries(
+            WORD | JSON_SCALAR,
+            st.lists(st.sampled_from(["Pick", "Place(object)", "Nope", "Pick("]), max_size=3)
+            | JSON_SCALAR,
+            max_size=2,
+        )
+        | JSON_SCALAR,
+        "threshold": st.floats(0, 1) | JSON_SCALAR,
+        "encoding": WORDS | JSON_SCALAR,
+    },
+)
+
+
+@st.composite
+def _palette_data(draw: st.DrawFn) -> dict[Any, Any]:
+    data: dict[Any, Any] = draw(_PALETTE)
+    if draw(st.integers(0, 4)) == 0:  # YAML allows keys that are not strings
+        data[draw(st.integers(0, 9) | st.booleans() | st.none())] = draw(JSON_SCALAR)
+    if draw(st.integers(0, 4)) == 0:
+        data[draw(IDENT)] = draw(JSON_SCALAR)
+    return data
+
+
+def _yaml(data: Any) -> str:
+    return yaml.safe_dump(data, allow_unicode=True, sort_keys=False)
+
+
+PALETTE = st.one_of(
+    st.tuples(st.just(".yaml"), mutated(_palette_data().map(_yaml))),
+    st.tuples(
+        st.just(".json"),
+        mutated(_palette_data().map(lambda d: json.dumps({str(k): v for k, v in d.items()}))),
+    ),
+    st.tuples(
+        st.just(".xml"),
+        mutated(
+            st.builds(
+                lambda m, wrap: f'<root BTCPP_format="4">{m}</root>' if wrap else m,
+                _tree_nodes_model(),
+                st.booleans(),
+            )
+        ),
+    ),
+)
+
+
+# --- KB entries (kb add: tree.json; kb import: XML) -----------------------------------------
+
+
+@st.composite
+def _kb_entry_doc(draw: st.DrawFn) -> str:
+    from localbt.formats import treejson
+    from localbt.tree import TaskTree, three_layer
+
+    task = draw(WORDS)
+    phases = draw(st.lists(st.lists(WORDS, min_size=1, max_size=3), min_size=1, max_size=3))
+    tree = TaskTree(
+        task,
+        three_layer(task, phases),
+        id=draw(st.none() | SLUG | st.sampled_from(["Bad Id", "../x", ""])),
+        domain=draw(st.none() | SLUG | st.sampled_from(["Bad Domain"])),
+        description=draw(st.none() | WORDS),
+    )
+    return treejson.dumps(tree)
+
+
+KB_ENTRY = mutated(_kb_entry_doc() | TREE_JSON)
+KB_XML = TREE_XML
+
+
+# --- job files --------------------------------------------------------------------------------
+
+
+#: One job of a .jsonl/.yaml file: every option, valid values and others.
+JOB_OBJ = st.fixed_dictionaries(
+    {"task": WORDS | JSON_SCALAR},
+    optional={
+        "id": SLUG | st.sampled_from(["../up", "summary.json", "a/b", ".hidden", ""]) | JSON_SCALAR,
+        "phases": st.integers(-1, 12) | JSON_SCALAR,
+        "expand": st.sampled_from(["none", "verbs", "recursive", "nope"]) | JSON_SCALAR,
+        "verbs": st.sampled_from(["pick,place", "", ",", "pick"])
+        | st.lists(WORD, max_size=2)
+        | JSON_SCALAR,
+        "source": st.sampled_from([SOURCE_ID, "no-such-entry"]) | JSON_SCALAR,
+        "model": st.sampled_from(["nope", "x.gguf"]) | JSON_SCALAR,
+        "profile": st.sampled_from(["no-such.yaml"]) | JSON_SCALAR,
+        "x": JSON_SCALAR,
+    },
+)
+
+
+def _job_obj() -> st.SearchStrategy[dict[str, Any]]:
+    return JOB_OBJ
+
+
+JOB_LINES_TXT = st.lists(WORDS | SHORT_TEXT | st.sampled_from(["# comment", "", "  "]), max_size=5)
+JOBS = st.one_of(
+    st.tuples(st.just(".txt"), mutated(JOB_LINES_TXT.map("\n".join))),
+    st.tuples(
+        st.just(".jsonl"),
+        mutated(st.lists(_job_obj().map(json.dumps), max_size=5).map("\n".join)),
+    ),
+    st.tuples(
+        st.just(".yaml"),
+        mutated(
+            st.lists(_job_obj() | WORDS, max_size=4).flatmap(
+                lambda jobs: st.sampled_from([_yaml(jobs), _yaml({"jobs": jobs})])
+            )
+        ),
+    ),
+)
+
+
+# --- Phase-Step answers and task strings -------------------------------------------------------
+
+
+@st.composite
+def _answer(draw: st.DrawFn) -> str:
+    lines = []
+    for p in range(1, draw(st.integers(0, 4)) + 1):
+        if draw(st.integers(0, 5)):
+            lines.append(f"Phase {draw(st.sampled_from([p, p, 0, 99]))}.")
+        for s in range(1, draw(st.integers(0, 4)) + 1):
+            end = draw(st.sampled_from([";", ".", ";", "", ",", "!"]))
+            lines.append(f"Step {s}. {draw(WORDS)}{end}")
+    if draw(st.booleans()):
+        lines.insert(draw(st.integers(0, len(lines))), draw(WORDS | SHORT_TEXT))
+    sep = draw(st.sampled_from(["\n", "\r\n", "\r"]))
+    return sep.join(lines) + draw(st.sampled_from(["\n", "", "Step", "Pha", "Step 9"]))
+
+
+ANSWER = mutated(_answer())
+
+
+@st.composite
+def _task(draw: st.DrawFn) -> str:
+    text = draw(WORDS | SHORT_TEXT)
+    if draw(st.booleans()):
+        text += " with " + draw(WORDS | st.just(""))
+    if draw(st.booleans()):
+        n = draw(st.sampled_from(["1", "3", "0", "five", "twelve", "-2", "99999999999999999999"]))
+        text += f" in {n} phase{'s' if draw(st.booleans()) else ''}"
+    if draw(st.booleans()):
+        verbs = draw(st.lists(WORD | SHORT_TEXT, max_size=3))
+        text += ", only use the following verb: " + ", ".join(verbs)
+    return text
+
+
+TASK = mutated(_task())
+
+
+# --- checks -----------------------------------------------------------------------------------
+
+
+def check_tree_text(text: str, suffix: str) -> None:
+    """validate, export and tick agree: what validate accepts, export (xml, json) and tick
+    (py_trees) accept too, and the files written validate again; txt (Phase-Step) only carries
+    trees with phases, so it is held to a clean exit. Every command exits cleanly whatever the
+    file holds, and writes nothing but its ``-o`` file."""
+    with workdir() as d:
+        tree = d / f"tree{suffix}"
+        tree.write_text(text, encoding="utf-8", errors="surrogatepass")
+        out = d / "out"
+        out.mkdir()
+        before = snapshot(d)
+        ok = cli(["validate", str(tree)]).code == 0
+        for fmt in ("xml", "json", "txt"):
+            target = out / f"t.{fmt}"
+            ran = cli(["export", str(tree), "--to", fmt, "-o", str(target)])
+            if ok and fmt != "txt":
+                assert ran.code == 0, ran
+            assert target.exists() == (ran.code == 0), ran
+        ticked = cli(["tick", str(tree), "--max-ticks", "3"])
+        if ok:
+            assert ticked.code == 0, ticked
+            for fmt in ("xml", "json"):
+                again = cli(["validate", str(out / f"t.{fmt}")])
+                assert again.code == 0, again
+        assert_only_changed(before, snapshot(d), "out")
+
+
+def check_tree_json(text: str) -> None:
+    check_tree_text(text, ".json")
+
+
+def check_tree_xml(text: str) -> None:
+    check_tree_text(text, ".xml")
+
+
+_PALETTE_TREE = json.dumps(
+    {
+        "format": "localbt.tree/1",
+        "task": "Pick the cup",
+        "root": {
+            "type": "Sequence",
+            "name": "Pick the cup",
+            "children": [{"type": "Action", "name": "Pick up the cup"}],
+        },
+    }
+)
+
+
+def check_palette(item: tuple[str, str]) -> None:
+    """A palette file read by validate, export and tick (btcpp registers its skills)."""
+    suffix, text = item
+    with workdir() as d:
+        palette = d / f"palette{suffix}"
+        palette.write_text(text, encoding="utf-8", errors="surrogatepass")
+        tree = d / "tree.json"
+        tree.write_text(_PALETTE_TREE, encoding="utf-8")
+        (d / "out").mkdir()
+        before = snapshot(d)
+        ok = cli(["validate", str(tree), "--profile", str(palette)]).code == 0
+        ran = cli(
+            [
+                "export",
+                str(tree),
+                "--to",
+                "xml",
+                "--profile",
+                str(palette),
+                "-o",
+                str(d / "out" / "t.xml"),
+            ]
+        )
+        assert (ran.code == 0) == ok, ran
+        assert_only_changed(before, snapshot(d), "out")
+
+
+def _kb_dir(d: Path) -> Path:
+    """A one-entry KB (``one``): the commands that read a KB read it in a millisecond."""
+    kb = d / "kb"
+    kb.mkdir()
+    (kb / "one.json").write_text(
+        json.dumps(
+            {
+                "format": "localbt.tree/1",
+                "id": "one",
+                "task": "Make tea",
+                "domain": "kitchen",
+                "root": {
+                    "type": "Sequence",
+                    "name": "Make tea",
+                    "children": [
+                        {
+                            "type": "Sequence",
+                            "name": "Phase 1",
+                            "children": [{"type": "Action", "name": "Boil the water"}],
+                        }
+                    ],
+                },
+            }
+        ),
+        encoding="utf-8",
+    )
+    return kb
+
+
+def check_kb_add(text: str) -> None:
+    """``kb add``: a clean exit, and the KB it leaves still loads (``kb list``)."""
+    with workdir() as d:
+        kb = _kb_dir(d)
+        entry = d / "entry.json"
+        entry.write_text(text, encoding="utf-8", errors="surrogatepass")
+        before = snapshot(d)
+        ran = cli(["kb", "add", str(entry), "--kb", str(kb)])
+        if ran.code != 0:
+            ran = cli(["kb", "add", str(entry), "--kb", str(kb), "--id", "two", "--domain", "misc"])
+        after = snapshot(d)
+        assert_only_changed(before, after, "kb")
+        assert (ran.code == 0) == (len(after) == len(before) + 1), ran
+        assert cli(["kb", "list", "--kb", str(kb)]).code == 0
+
+
+def check_kb_import(text: str) -> None:
+    """``kb import``: a clean exit, and the KB it leaves still loads (``kb list``)."""
+    with workdir() as d:
+        kb = _kb_dir(d)
+        src = d / "src"
+        src.mkdir()
+        (src / "fuzzed-tree.xml").write_text(text, encoding="utf-8", errors="surrogatepass")
+        before = snapshot(d)
+        ran = cli(["kb", "import", str(src), "--kb", str(kb)])
+        after = snapshot(d)
+        assert_only_changed(before, after, "kb")
+        assert (ran.code == 0) == (len(after) == len(before) + 1), ran
+        assert cli(["kb", "list", "--kb", str(kb)]).code == 0
+
+
+@functools.lru_cache(maxsize=1)
+def tiny_kb() -> str:
+    """The one-entry KB for ``generate`` (made once per process, removed at exit)."""
+    folder = Path(tempfile.mkdtemp(prefix="localbt-fuzz-kb-", dir=SCRATCH))
+    atexit.register(shutil.rmtree, folder, True)
+    return str(_kb_dir(folder))
+
+
+class _Scripted:
+    """A generator for job-file fuzzing: every job gets the same small tree, fast."""
+
+    def __init__(self, model: str | None = None, **_: Any) -> None:
+        self.model = model
+
+    def describe(self) -> dict[str, Any]:
+        return {"model": {"id": "scripted"}}
+
+    def generate(self, task: str, **options: Any) -> Any:
+        from localbt.pipeline import GenerationResult
+        from localbt.tree import TaskTree, three_layer
+
+        if options.get("source") not in (None, SOURCE_ID):
+            from localbt.errors import KBError
+
+            raise KBError(f"no KB entry {options['source']!r}")
+        from localbt.taskspec import parse_task
+
+        task = parse_task(task).text  # as the pipeline reads it: one line, printable
+        tree = TaskTree(task, three_layer(task, [["Pick the cup", "Place the cup"]]))
+        return GenerationResult(tree=tree, fragment=tree, calls=[])
+
+
+@contextlib.contextmanager
+def scripted_pipeline() -> Iterator[None]:
+    """``localbt run`` with ``_Scripted`` in place of the pipeline (no model, no encoder)."""
+    import localbt.pipeline
+
+    real = localbt.pipeline.Pipeline
+    localbt.pipeline.Pipeline = _Scripted  # type: ignore[misc,assignment]
+    try:
+        yield
+    finally:
+        localbt.pipeline.Pipeline = real  # type: ignore[misc]
+
+
+def check_run_output(out: Path) -> dict[str, Any]:
+    """A finished batch's folder: a complete summary, a complete folder per job that is ok, no
+    partial folder left."""
+    from localbt.batch import outdir
+
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["done"] == summary["jobs"] == len(summary["results"])
+    for result in summary["results"]:
+        if result["status"] == "ok":
+            folder = out / result["id"]
+            assert folder.is_dir() and all((folder / n).is_file() for n in outdir.TREE_FILES)
+    assert not [p for p in out.iterdir() if p.name.startswith((".partial-", ".old-"))]
+    return summary
+
+
+def check_jobs(item: tuple[str, str]) -> None:
+    """``localbt run`` on a fuzzed jobs file: clean exit, output only inside ``--out``."""
+    suffix, text = item
+    with workdir() as d:
+        jobs = d / f"jobs{suffix}"
+        jobs.write_text(text, encoding="utf-8", errors="surrogatepass")
+        before = snapshot(d)
+        with scripted_pipeline():
+            ran = cli(["run", str(jobs), "--out", str(d / "out"), "--quiet", "--source", SOURCE_ID])
+        assert_only_changed(before, snapshot(d), "out")
+        if (d / "out" / "summary.json").exists():
+            summary = check_run_output(d / "out")
+            assert (ran.code == 0) == (summary["failed"] == 0), ran
+
+
+def fragment(task: str, answer: str) -> None:
+    """The Phase-Step stage of ``generate`` (retrieval by ``--source``, the decode, best-of-k)
+    with the fake decoder answering ``answer``: only a ``LocalBTError`` (one line) may leave it.
+    Construction (grounding, expansion) needs the sentence encoder: ``test_fuzz_batch`` runs it."""
+    from localbt.errors import LocalBTError
+    from localbt.llm.fake import FakeDecoder
+    from localbt.pipeline import Pipeline
+
+    pipeline = Pipeline(decoder=FakeDecoder(lambda prompt: answer), kb_dir=tiny_kb())
+    try:
+        result = pipeline.fragment(task, source="one")
+    except LocalBTError as exc:
+        assert "\n" not in str(exc), exc
+    else:
+        from localbt.formats import treejson
+
+        treejson.loads(treejson.dumps(result.fragment))
+
+
+def check_answer(text: str) -> None:
+    """A decoder answer: ``read_answer`` raises only ``DecodeError``; the Phase-Step stage with
+    that answer ends in a tree that writes and reads back, or in one ``LocalBTError``."""
+    from localbt.errors import DecodeError
+    from localbt.generation.fragment import read_answer
+
+    try:
+        phases, _ = read_answer(text)
+    except DecodeError as exc:
+        assert "\n" not in str(exc), exc
+    else:
+        assert all(step and isinstance(step, str) for phase in phases for step in phase)
+    fragment("Make tea", text)
+
+
+def check_task(text: str) -> None:
+    """A task string with options: ``parse_task`` raises only ``UsageError``; the Phase-Step
+    stage for it (the fake decoder answering) ends in a tree or in one ``LocalBTError``."""
+    from localbt.errors import UsageError
+    from localbt.taskspec import parse_task
+
+    try:
+        spec = parse_task(text)
+    except UsageError as exc:
+        assert "\n" not in str(exc), exc
+    else:
+        assert spec.core and "\n" not in spec.text and spec.text.isprintable()
+    fragment(text, "Phase 1.\nStep 1. Pick the cup;\nStep 2. Place the cup.\n")
+
+
+@contextlib.contextmanager
+def fake_decoder(answer: Callable[[str], str]) -> Iterator[None]:
+    """Every model name loads the scripted decoder (``localbt.llm.fake``), never a GGUF."""
+    from localbt.llm import presets
+    from localbt.llm.fake import FakeDecoder
+
+    real = presets.load_decoder
+    presets.load_decoder = lambda name=None, *, threads=None: FakeDecoder(answer)  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        presets.load_decoder = real  # type: ignore[assignment]
+
+
+@dataclass(frozen=True)
+class Kind:
+    """One input kind: its strategy and its check."""
+
+    name: str
+    strategy: st.SearchStrategy[Any]
+    check: Callable[[Any], None]
+
+
+KINDS: dict[str, Kind] = {
+    k.name: k
+    for k in (
+        Kind("jobs", JOBS, check_jobs),
+        Kind("tree-json", TREE_JSON, check_tree_json),
+        Kind("tree-xml", TREE_XML, check_tree_xml),
+        Kind("palette", PALETTE, check_palette),
+        Kind("kb-add", KB_ENTRY, check_kb_add),
+        Kind("kb-import", KB_XML, check_kb_import),
+        Kind("answer", ANSWER, check_answer),
+        Kind("task", TASK, check_task),
+    )
+}
