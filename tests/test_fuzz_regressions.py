@@ -155,3 +155,15 @@ def test_a_kb_id_with_a_final_line_break_is_refused(tmp_path: Path) -> None:
     ran = cli(["kb", "add", str(entry), "--kb", str(kb)])
     assert ran.code == 1 and "is not a lowercase-hyphen slug" in ran.err
     assert list(kb.iterdir()) == []
+
+
+def test_a_leaf_root_named_like_its_id_keeps_its_task_through_xml() -> None:
+    """Found as the tree 'A' whose root is the Action 'A': its tree ID became 'ATree' (a node
+    ID took 'A') and the task read back from the XML was 'ATree'."""
+    from localbt.formats.btcpp_read import from_xml
+    from localbt.formats.btcpp_write import to_xml
+
+    tree = TaskTree("A", Node("Action", "A"))
+    back = from_xml(to_xml(tree))
+    assert (back.task, back.root.name, back.root.id) == ("A", "A", "A")
+    assert to_xml(back) == to_xml(tree)

@@ -261,7 +261,10 @@ def to_xml(tree: TaskTree, *, portable: bool = False, subtrees: str = "inline",
             check_name(key.removeprefix(PORTABLE_PORT_PREFIX), "port name", path)
             if key == PORTABLE_TYPE_ATTR or key.startswith(PORTABLE_PORT_PREFIX):
                 raise ExportError(f"{path}: port name {key!r} is reserved by localbt")
-        if node.name != default_name:
+        # The reader takes the task from the root's name, else from the tree ID: a root whose
+        # name is its ID but not the tree ID (a leaf "A" in tree "ATree") says so explicitly.
+        names_task = node is tree.root and node.name == tree.task and node.name != main
+        if node.name != default_name or names_task:
             attrs.append(("name", node.name))
         generic_tag = tag in ("Control", "Decorator")
         if portable and tag != node.type and not node.is_leaf and not generic_tag:
