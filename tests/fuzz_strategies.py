@@ -992,6 +992,128 @@ def fake_decoder(answer: Callable[[str], str]) -> Iterator[None]:
         presets.load_decoder = real  # type: ignore[assignment]
 
 
+# --- the round trip and batches ----------------------------------------------------------------
+
+
+def with_leaf_ids(root: Any) -> Any:
+    """``root`` with the IDs export gives its leaves that have none."""
+    from dataclasses import replace
+
+    from localbt.formats.btcpp_nodes import assign_ids
+
+    ids = assign_ids(root)
+
+    def fill(node: Any) -> Any:
+        if node.is_leaf:
+            return node if node.id is not None else replace(node, id=ids[(node.type, node.name)])
+        return replace(node, children=tuple(fill(c) for c in node.children))
+
+    return fill(root)
+
+
+def check_roundtrip(tree: Any) -> None:
+    """A valid tree survives JSON -> XML -> JSON through ``validate`` and ``export`` (see
+    ``tests/test_fuzz_roundtrip.py`` for what XML cannot carry); a second trip changes no byte."""
+    from localbt.formats import treejson
+
+    with workdir() as d:
+        first, xml, back, xml2, back2 = (
+            d / n for n in ("tree.json", "t.xml", "back.json", "t2.xml", "back2.json")
+        )
+        first.write_text(treejson.dumps(tree), encoding="utf-8")
+        assert cli(["validate", str(first)]).code == 0
+        assert cli(["export", str(first), "--to", "xml", "-o", str(xml)]).code == 0
+        assert cli(["export", str(xml), "--to", "json", "-o", str(back)]).code == 0
+        read = treejson.read_tree(back)
+        assert read.root == with_leaf_ids(tree.root)
+        if tree.root.name == tree.task and tree.root.name != tree.root.type:
+            assert read.task == tree.task
+        assert cli(["export", str(back), "--to", "xml", "-o", str(xml2)]).code == 0
+        assert cli(["export", str(xml2), "--to", "json", "-o", str(back2)]).code == 0
+        assert xml2.read_bytes() == xml.read_bytes() and back2.read_bytes() == back.read_bytes()
+
+
+GOOD_ANSWER = "Phase 1.\nStep 1. Pick the cup;\nStep 2. Place the cup on the table.\n"
+GOOD_JOBS = [
+    {"id": "first", "task": "Make tea"},
+    {"id": "second", "task": "Pick the cup", "expand": "none"},
+    {"id": "third", "task": "Place the cup on the table"},
+]
+#: The fuzzed job's task starts with this, so the fake decoder knows which prompt is its.
+FUZZED_MARK = "Zq fuzzed job"
+
+
+def _batch(lines: list[str], answer: Callable[[str], str]) -> dict[str, Any]:
+    """``localbt run`` in-process: the real pipeline, the fake decoder, the one-entry KB."""
+    with workdir() as d:
+        jobs = d / "jobs.jsonl"
+        jobs.write_text("\n".join(lines) + "\n", encoding="utf-8", errors="surrogatepass")
+        before = snapshot(d)
+        with fake_decoder(answer):
+            ran = cli(
+                [
+                    "run",
+                    str(jobs),
+                    "--out",
+                    str(d / "out"),
+                    "--quiet",
+                    "--source",
+                    "one",
+                    "--kb",
+                    tiny_kb(),
+                ]
+            )
+        assert_only_changed(before, snapshot(d), "out")
+        summary = check_run_output(d / "out")
+        assert (ran.code == 0) == (summary["failed"] == 0), ran
+        return summary
+
+
+def _good_jobs_ok(summary: dict[str, Any]) -> None:
+    by_id = {r["id"]: r for r in summary["results"]}
+    for job in GOOD_JOBS:
+        assert by_id[job["id"]]["status"] == "ok", by_id[job["id"]]
+
+
+def check_batch_line(item: tuple[str, int]) -> None:
+    """A batch with one fuzzed line among good jobs finishes every good job."""
+    line, at = item
+    line = line.splitlines()[0] if line.splitlines() else ""
+    lines = [json.dumps(j) for j in GOOD_JOBS]
+    lines.insert(at, line)
+    summary = _batch(lines, lambda prompt: GOOD_ANSWER)
+    # A fuzzed line that takes a good job's id makes the later one a duplicate: not a loss.
+    try:
+        fuzzed = json.loads(line)
+        fuzzed_id = fuzzed.get("id") if isinstance(fuzzed, dict) else None
+    except (ValueError, RecursionError):
+        fuzzed_id = None
+    if fuzzed_id not in {j["id"] for j in GOOD_JOBS}:
+        _good_jobs_ok(summary)
+
+
+def check_batch_answer(item: tuple[str, str, int]) -> None:
+    """A batch whose one fuzzed job has a fuzzed task, answered with a fuzzed text, finishes
+    every other job."""
+    answer, task, at = item
+    lines = [json.dumps(j) for j in GOOD_JOBS]
+    lines.insert(at, json.dumps({"id": "fuzzed", "task": f"{FUZZED_MARK} {task}"}))
+    summary = _batch(lines, lambda prompt: answer if FUZZED_MARK in prompt else GOOD_ANSWER)
+    _good_jobs_ok(summary)
+
+
+def _trees() -> st.SearchStrategy[Any]:
+    from tree_strategies import task_trees
+
+    return task_trees()
+
+
+BATCH_LINE = st.tuples(
+    mutated(JOB_OBJ.map(json.dumps)) | st.text(max_size=40), st.integers(0, len(GOOD_JOBS))
+)
+BATCH_ANSWER = st.tuples(ANSWER, TASK, st.integers(0, len(GOOD_JOBS)))
+
+
 @dataclass(frozen=True)
 class Kind:
     """One input kind: its strategy and its check."""
@@ -1012,5 +1134,10 @@ KINDS: dict[str, Kind] = {
         Kind("kb-import", KB_XML, check_kb_import),
         Kind("answer", ANSWER, check_answer),
         Kind("task", TASK, check_task),
+        Kind("roundtrip", st.deferred(_trees), check_roundtrip),
+        Kind("batch-line", BATCH_LINE, check_batch_line),
+        Kind("batch-answer", BATCH_ANSWER, check_batch_answer),
     )
 }
+#: Kinds that run construction, which grounds verbs with the sentence encoder.
+ENCODER_KINDS = frozenset({"batch-line", "batch-answer"})
