@@ -125,8 +125,12 @@ def assert_only_changed(before: dict[str, bytes], after: dict[str, bytes], insid
 
 
 def _scratch() -> str | None:
-    """Where example folders go: memory (``/dev/shm``) where there is one, as each example's
-    fsyncs and removals on a real disk cost more than the example itself."""
+    """Where example folders go: ``LOCALBT_FUZZ_TMP``, else Linux's memory filesystem where
+    there is one (each example's fsyncs and removals on a real disk cost more than the example
+    itself), else the system's temporary folder."""
+    chosen = os.environ.get("LOCALBT_FUZZ_TMP")
+    if chosen:
+        return chosen
     shm = Path("/dev/shm")
     return str(shm) if shm.is_dir() and os.access(shm, os.W_OK) else None
 

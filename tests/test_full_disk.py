@@ -194,7 +194,9 @@ def test_resume_keeps_a_touched_gguf_and_redoes_a_changed_one(gguf: Path, tmp_pa
 def test_a_gguf_is_hashed_once_per_batch_even_with_a_read_only_cache(
     gguf: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    monkeypatch.setenv("LOCALBT_CACHE", "/proc/no-cache-here")
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("LOCALBT_CACHE", str(blocker / "cache"))  # unwritable, even for root
     hashed: list[Path] = []
     real = presets.sha256_file
 
