@@ -267,6 +267,9 @@ def phases_of(root: Node) -> list[list[str]]:
 
 def validate(root: Node) -> None:
     """Raise ``ValidationError`` naming the first node that breaks a structural rule."""
+    # BehaviorTree.CPP registers one kind per ID: a leaf ID that is also a leaf of the other kind,
+    # or the type of a custom control or decorator, cannot be declared (nor exported).
+    kinds: dict[str, str] = {}
     for path, node in walk(root):
         if not node.type or not node.type.strip():
             raise ValidationError("node type is empty", path=path)
@@ -280,6 +283,15 @@ def validate(root: Node) -> None:
             raise ValidationError(f"{node.type} has no children", path=path)
         if kind is Category.DECORATOR and n != 1:
             raise ValidationError(f"decorator {node.type} needs exactly 1 child, has {n}", path=path)
+        composite = "Control" if kind is Category.CONTROL else "Decorator"
+        ident, as_kind = (node.id, node.type) if node.is_leaf else (node.type, composite)
+        builtin = node.type in BUILTIN_CONTROLS or node.type in BUILTIN_DECORATORS
+        if ident is not None and (node.is_leaf or not builtin):
+            first = kinds.setdefault(ident, as_kind)
+            if first != as_kind:
+                raise ValidationError(
+                    f"ID {ident!r} is used both as {first} and as {as_kind}", path=path
+                )
         for key, _ in node.ports:
             if not PORT_NAME_RE.match(key) or key == "name":
                 raise ValidationError(

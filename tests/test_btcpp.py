@@ -14,7 +14,7 @@ from btcpp_helpers import load_in_btcpp, needs_portable
 from hypothesis import given, settings
 from tree_strategies import XML_TEXT, task_trees
 
-from localbt.errors import ExportError, XMLImportError
+from localbt.errors import ExportError, ValidationError, XMLImportError
 from localbt.formats import TickResult, btcpp_read, ticking, treejson
 from localbt.formats.btcpp_nodes import assign_ids, derive_id
 from localbt.formats.btcpp_read import from_xml
@@ -128,7 +128,8 @@ def test_ids_are_unique_per_text_and_avoid_builtins() -> None:
 
 def test_conflicting_explicit_ids_are_refused() -> None:
     root = sequence("T", [action("a", id="Same"), condition("b", id="Same")])
-    with pytest.raises(ExportError, match="'Same' is used both as Action and as Condition"):
+    # Refused by validate (which to_xml runs first), so that validate and export agree.
+    with pytest.raises(ValidationError, match="'Same' is used both as Action and as Condition"):
         to_xml(TaskTree("T", root))
 
 
