@@ -91,7 +91,8 @@ def yaml_error(exc: Exception, source: str | os.PathLike[str], text: str) -> str
     """One line for a YAML error: ``source:line:column: invalid YAML: problem``.
 
     PyYAML's own ``str()`` spans several lines (the problem, then ``in "<unicode string>",
-    line ...``), and a reader error (a control character) has no mark, only a character offset.
+    line ...``), a reader error (a control character) has no mark, only a character offset, and
+    an escape past U+10FFFF raises a bare ``ValueError``.
     """
     mark = getattr(exc, "problem_mark", None)
     where = str(source)
@@ -102,4 +103,6 @@ def yaml_error(exc: Exception, source: str | os.PathLike[str], text: str) -> str
         line = text.count("\n", 0, offset) + 1
         where += f":{line}:{offset - (text.rfind(chr(10), 0, offset) + 1) + 1}"
     problem = getattr(exc, "problem", None) or str(exc).split("\n", 1)[0]
+    if isinstance(exc, ValueError):  # PyYAML's scanner on "\U0F035BD2": no such character
+        problem = f"an escape is not a Unicode character ({problem})"
     return f"{where}: invalid YAML: {problem}"

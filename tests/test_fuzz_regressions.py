@@ -167,3 +167,75 @@ def test_a_leaf_root_named_like_its_id_keeps_its_task_through_xml() -> None:
     back = from_xml(to_xml(tree))
     assert (back.task, back.root.name, back.root.id) == ("A", "A", "A")
     assert to_xml(back) == to_xml(tree)
+
+
+@pytest.mark.parametrize(
+    ("suffix", "text"),
+    [
+        (
+            ".xml",
+            '<root BTCPP_format="4"><BehaviorTree ID="T"><gZO7><Sequence/><gZO7/></gZO7>'
+            "</BehaviorTree></root>",
+        ),
+        (
+            ".json",
+            json.dumps(
+                {
+                    "format": "localbt.tree/1",
+                    "task": "t",
+                    "root": {
+                        "type": "Sequence",
+                        "name": "s",
+                        "children": [
+                            {"type": "Action", "name": "Pick it", "id": "X"},
+                            {"type": "Condition", "name": "Is it", "id": "X"},
+                        ],
+                    },
+                }
+            ),
+        ),
+    ],
+    ids=["control-and-action", "action-and-condition"],
+)
+def test_one_id_of_two_kinds_is_refused_by_validate_as_by_export(
+    tmp_path: Path, suffix: str, text: str
+) -> None:
+    """Found by the long run as <gZO7><Sequence/><gZO7/></gZO7>: the outer gZO7 a control, the
+    inner a leaf; validate said OK, export refused "ID 'gZO7' is used both as Control and as
+    Action"."""
+    path = tmp_path / f"tree{suffix}"
+    path.write_text(text, encoding="utf-8")
+    for argv in (
+        ["validate", str(path)],
+        ["export", str(path), "--to", "xml"],
+        ["tick", str(path)],
+    ):
+        ran = cli(argv)
+        assert ran.code == 1 and "is used both as" in ran.err and ran.err.count("\n") == 1, ran
+
+
+@pytest.mark.parametrize(
+    ("name", "argv"),
+    [
+        ("jobs.yaml", ["run", "{path}", "--out", "{dir}/out"]),
+        ("palette.yaml", ["validate", "{dir}/tree.json", "--profile", "{path}"]),
+    ],
+    ids=["jobs", "palette"],
+)
+def test_a_yaml_escape_past_the_last_character_is_one_line(
+    tmp_path: Path, name: str, argv: list[str]
+) -> None:
+    """Found by the long run as the palette 'threshold: "\\U0F035BD2"': PyYAML's scanner raises
+    a bare ValueError (chr() out of range), not a YAMLError, and it left as a traceback."""
+    path = tmp_path / name
+    path.write_text('- task: "\\U0F035BD2"\n', encoding="utf-8")
+    (tmp_path / "tree.json").write_text(
+        '{"format": "localbt.tree/1", "task": "t", "root": {"type": "Action", "name": "Pick"}}',
+        encoding="utf-8",
+    )
+    ran = cli([a.format(path=path, dir=tmp_path) for a in argv])
+    assert ran.code == 1
+    assert ran.err == (
+        f"localbt: error: {path}: invalid YAML: an escape is not a Unicode character "
+        "(chr() arg not in range(0x110000))\n"
+    )

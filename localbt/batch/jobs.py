@@ -184,7 +184,7 @@ def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except RecursionError:
         raise FormatError(f"{p}: invalid YAML: nested too deep") from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an escape past U+10FFFF
         raise FormatError(yaml_error(exc, p, text)) from None
     if root is None:
         return []

@@ -420,7 +420,7 @@ def parse_mapping(text: str, p: Path) -> Any:
         return yaml.safe_load(text)
     except RecursionError:
         raise FormatError(f"{p}: invalid YAML: nested too deep") from None
-    except yaml.YAMLError as exc:
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an escape past U+10FFFF
         raise FormatError(yaml_error(exc, p, text)) from None
 
 
