@@ -327,14 +327,20 @@ def _node_json(leaf_only: bool = False) -> st.SearchStrategy[dict[str, Any]]:
             | JSON_ANY,
             "x_note": JSON_ANY,
         }
-        if children is not None:
-            optional["children"] = st.lists(children, max_size=4) | JSON_SCALAR
-        return st.fixed_dictionaries(fields, optional=optional)
+        own = st.fixed_dictionaries(fields, optional=optional)
+        if children is None:
+            return own
+        kids = st.lists(children, max_size=4) | JSON_SCALAR
+        return st.tuples(own, kids).map(lambda pair: {**pair[0], "children": pair[1]})
 
     leaf = node(None)
     if leaf_only:
         return leaf
     return st.recursive(leaf, node, max_leaves=10)
+
+
+#: Node objects of every shape, valid and not (built once: building one per draw is slow).
+NODE_JSON = _node_json()
 
 
 @st.composite
@@ -361,7 +367,7 @@ def _tree_doc(draw: st.DrawFn) -> dict[str, Any]:
         )
     )
     if draw(st.integers(0, 9)):
-        doc["root"] = draw(_node_json())
+        doc["root"] = draw(NODE_JSON)
     return doc
 
 
