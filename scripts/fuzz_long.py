@@ -25,7 +25,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from fuzz_strategies import KINDS, Hang, Kind, Leak, bounded  # noqa: E402
+from fuzz_strategies import ENCODER_KINDS, KINDS, Hang, Kind, Leak, bounded  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
 
@@ -115,6 +115,10 @@ def main(argv: list[str] | None = None) -> int:
         f"{'memory':>6} {'seconds':>8}",
         flush=True,
     )
+    if ENCODER_KINDS & set(names):  # loaded before the first example, not inside its bound
+        from localbt.encoder import get_encoder
+
+        get_encoder().encode(["warm up"])
     failed = False
     for name in names:
         tally = run_kind(KINDS[name], args.examples, args.max_seconds, args.seed)
