@@ -12,11 +12,16 @@ ports=(("goal", "{goal}"),))``. Control and decorator nodes use their BehaviorTr
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 from localbt.errors import ValidationError
+
+#: A port name the BehaviorTree.CPP writer can put in an attribute (ASCII, as BehaviorTree.CPP
+#: itself reads port names); the readers refuse others, so validate, export and tick agree.
+PORT_NAME_RE = re.compile(r"\A[A-Za-z_][A-Za-z0-9_.\-]*\Z")
 
 
 class Category(str, enum.Enum):
@@ -262,6 +267,9 @@ def phases_of(root: Node) -> list[list[str]]:
 
 def validate(root: Node) -> None:
     """Raise ``ValidationError`` naming the first node that breaks a structural rule."""
+    # BehaviorTree.CPP registers one kind per ID: a leaf ID that is also a leaf of the other kind,
+    # or the type of a custom control or decorator, cannot be declared (nor exported).
+    kinds: dict[str, str] = {}
     for path, node in walk(root):
         if not node.type or not node.type.strip():
             raise ValidationError("node type is empty", path=path)
@@ -275,3 +283,19 @@ def validate(root: Node) -> None:
             raise ValidationError(f"{node.type} has no children", path=path)
         if kind is Category.DECORATOR and n != 1:
             raise ValidationError(f"decorator {node.type} needs exactly 1 child, has {n}", path=path)
+        composite = "Control" if kind is Category.CONTROL else "Decorator"
+        ident, as_kind = (node.id, node.type) if node.is_leaf else (node.type, composite)
+        builtin = node.type in BUILTIN_CONTROLS or node.type in BUILTIN_DECORATORS
+        if ident is not None and (node.is_leaf or not builtin):
+            first = kinds.setdefault(ident, as_kind)
+            if first != as_kind:
+                raise ValidationError(
+                    f"ID {ident!r} is used both as {first} and as {as_kind}", path=path
+                )
+        for key, _ in node.ports:
+            if not PORT_NAME_RE.match(key) or key == "name":
+                raise ValidationError(
+                    f"port name {key!r} is not one BehaviorTree.CPP XML can carry (letters, "
+                    "digits, '_', '.', '-', not starting with a digit; not 'name')",
+                    path=path,
+                )

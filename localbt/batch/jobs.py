@@ -18,7 +18,7 @@ import yaml
 
 from localbt.construction.expansion import STRATEGIES
 from localbt.errors import FormatError, UsageError, shown
-from localbt.files import TextFileKind, read_text_file
+from localbt.files import TextFileKind, read_text_file, yaml_error
 from localbt.generation.grammar import MAX_PHASES
 from localbt.text import slug
 
@@ -191,10 +191,8 @@ def _read_yaml_jobs(p: Path, text: str) -> list[Job]:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except RecursionError:
         raise FormatError(f"{p}: invalid YAML: nested too deep") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{p}:{mark.line + 1}:{mark.column + 1}" if mark else str(p)
-        raise FormatError(f"{where}: invalid YAML: {getattr(exc, 'problem', exc)}") from None
+    except (yaml.YAMLError, ValueError) as exc:  # ValueError: an escape past U+10FFFF
+        raise FormatError(yaml_error(exc, p, text)) from None
     if root is None:
         return []
     if isinstance(root, yaml.MappingNode):
