@@ -93,7 +93,8 @@ def test_corrupt_assembled_preset_detected_and_prepare_repairs(
         "prompting": "completion", "licence": "test", "package": "tiny-chunks==0",
         "locate": {"kind": "assemble", "module": "tiny_chunks"},
     })
-    registry["models"] = [m for m in registry["models"] if m["name"] != "gemma-3-270m"]
+    registry["models"] = [m for m in registry["models"]
+                          if "gemma-3-270m" not in (m["name"], m.get("base"))]
     (tmp_models / "presets.json").write_text(json.dumps(registry))
     models._load_registry.cache_clear()
     try:

@@ -120,3 +120,29 @@ def test_pair_order_is_seeded_and_covers_every_pair_per_epoch() -> None:
     assert sorted(order[:10]) == list(range(10)) and order[:10] != order[10:]
     assert pair_order(10, TrainSettings(seed=3, epochs=0.5)) == order[:5]
     assert len(pair_order(10, TrainSettings(max_pairs=4))) == 4
+
+
+def test_the_shipped_adapter_never_saw_an_evaluation_task() -> None:
+    """The adapter in models/ names what it was trained on: the shipped KB, with exactly the
+    held-out entries of ``held_out_ids``, and none of them among its (target, source) pairs."""
+    import json
+
+    from localbt import config
+    from localbt.llm import presets
+    from localbt.llm.adapter_file import read_metadata
+
+    preset = presets.get_preset("gemma-3-270m-kb")
+    assert preset is not None and preset.base == "gemma-3-270m"
+    folder = config.shipped_dir(config.PRESETS_PACKAGE, "models")
+    adapter = folder / preset.adapter
+    assert presets.sha256_file(adapter) == preset.adapter_sha256
+    meta = read_metadata(adapter)
+    kb = load_kb()
+    held = held_out_ids(list(kb))
+    assert meta["kb_content_hash"] == kb.content_hash
+    assert meta["base_sha256"] == presets.get_preset("gemma-3-270m").sha256
+    assert meta["held_out"] == sorted(held)
+    manifest = json.loads(adapter.with_suffix(".json").read_text(encoding="utf-8"))
+    assert manifest["adapter"]["sha256"] == preset.adapter_sha256
+    trained = {i for pair in manifest["pairs"]["trained_on"] for i in pair}
+    assert trained and not trained & set(held)

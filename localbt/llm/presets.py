@@ -287,9 +287,13 @@ def user_models() -> list[Path]:
 
 
 def user_adapters() -> list[Path]:
-    """LoRA adapters in ``models/`` (``NAME.lora.gguf`` answers to ``--model NAME``)."""
+    """LoRA adapters in ``models/`` (``NAME.lora.gguf`` answers to ``--model NAME``), except
+    those a preset names (they are listed as that preset)."""
     folder = config.models_dir()
-    return sorted(folder.glob("*" + ADAPTER_SUFFIX)) if folder.is_dir() else []
+    if not folder.is_dir():
+        return []
+    named = {p.adapter for p in presets() if p.adapter}
+    return sorted(p for p in folder.glob("*" + ADAPTER_SUFFIX) if p.name not in named)
 
 
 def adapter_name(path: Path) -> str:

@@ -276,7 +276,12 @@ def train(
         "format": FORMAT,
         "run": identity,
         "base_model": {"name": base.name, "file": base.path.name, "sha256": base_sha},
-        "kb": {"path": str(kb.path), "content_hash": kb.content_hash, "entries": len(entries)},
+        # As the pipeline's manifests say it: no machine's absolute path for the shipped KB.
+        "kb": {
+            "path": str(kb_dir) if kb_dir is not None else "kb/",
+            "content_hash": kb.content_hash,
+            "entries": len(entries),
+        },
         "pairs": {
             "count": len(pairset.pairs),
             "used": len(keep),

@@ -24,6 +24,7 @@
       </Sequence>
       <Sequence name="Phase 2">
         <Sequence name="Connect the RAM to the motherboard">
+          <Place name="Place the screws on its place" object="screws" target="its place"/>
           <Pick name="Pick up the RAM" object="RAM"/>
           <Move name="Move the RAM to the motherboard" object="RAM" target="motherboard"/>
           <Place name="Place the RAM on the motherboard" object="RAM" target="motherboard"/>
@@ -36,6 +37,7 @@
           <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
         <Sequence name="Connect the graphics card to the motherboard">
+          <Place name="Place the screws on its place" object="screws" target="its place"/>
           <Pick name="Pick up the graphics card" object="graphics card"/>
           <Move name="Move the graphics card to the motherboard" object="graphics card" target="motherboard"/>
           <Place name="Place the graphics card on the motherboard" object="graphics card" target="motherboard"/>

@@ -8,6 +8,8 @@
           <Move name="Move the water to the water tank" object="water" target="water tank"/>
           <Rotate name="Rotate the water" object="water"/>
         </Sequence>
+        <Place name="Place the water on its place" object="water" target="its place"/>
+        <Pick name="Pick up the filter" object="filter"/>
         <Place name="Place a filter in the basket" object="filter" target="basket"/>
       </Sequence>
       <Sequence name="Phase 2">
@@ -25,12 +27,14 @@
       <Sequence name="Phase 3">
         <Pick name="Pick up the cup" object="cup"/>
         <Sequence name="Add milk to the coffee">
+          <Place name="Place the cup on its place" object="cup" target="its place"/>
           <Pick name="Pick up the milk" object="milk"/>
           <Move name="Move the milk to the coffee" object="milk" target="coffee"/>
           <Drop name="Drop the milk" object="milk"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 4">
+        <Pick name="Pick up the cup" object="cup"/>
         <Place name="Place the cup under the spout" object="cup" target="spout"/>
         <Push name="Press the start button" object="start button"/>
       </Sequence>
