@@ -62,7 +62,10 @@ def test_best_of_k_tries_k_sources_and_records_them(fake: FakeDecoder, capsys: p
 
 
 def test_best_of_k_takes_the_kb_tree_of_the_very_task(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
-    args = ["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none"]
+    # --no-repair: the physical repair (tests/test_plan_check.py) would insert the Picks the raw
+    # KB steps lack; this test is about the steps being the KB entry's own.
+    args = ["generate", "Desktop assembly", "--format", "json", "--best-of", "3", "--expand", "none",
+            "--no-repair"]
     assert main(args) == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out)
@@ -96,8 +99,9 @@ def test_ascii_default_and_verbose_on_stderr(fake: FakeDecoder, capsys: pytest.C
 
 
 def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
+    # --no-repair: the repair's own lines on stderr are tested in tests/test_plan_check.py.
     args = ["generate", "Projector manufacturing assembly", "--format", "json", "--best-of", "2",
-            "--expand", "none"]
+            "--expand", "none", "--no-repair"]
     assert main(args) == 0
     captured = capsys.readouterr()
     lines = captured.err.splitlines()
@@ -108,13 +112,16 @@ def test_progress_on_stderr_and_quiet(fake: FakeDecoder, capsys: pytest.CaptureF
     assert lines[2].endswith(f"({fake.calls[0].completion_tokens} tokens, 0.0 s)")
     # The chosen source is another task: the user is told what the tree was adapted from.
     src = json.loads(captured.out)["source"]
-    assert lines[4:] == [
+    assert lines[4] == (
         f"localbt: no procedure of this task in the knowledge base: adapted {src['task']!r} "
         f"({src['id']}, similarity {src['score']:.2f}); read the steps before use, or add the "
-        "task's own procedure (localbt kb add)"]
+        "task's own procedure (localbt kb add)")
+    # Unrepaired, every physical violation is named (one line each), and nothing else.
+    assert all(line.startswith("localbt: note: cannot run where it stands") for line in lines[5:])
     assert main([*args, "--quiet"]) == 0
     quiet = capsys.readouterr()
-    assert quiet.err == "" and quiet.out == captured.out  # stdout is the same either way
+    # --quiet drops the progress lines; the notes on the tree itself stay (like a cut answer's).
+    assert quiet.err.splitlines() == lines[5:] and quiet.out == captured.out
 
 
 def test_out_writes_files(fake: FakeDecoder, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
