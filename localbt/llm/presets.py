@@ -239,26 +239,27 @@ def file_sha256(path: Path, *, fresh: bool = False) -> str:
     return digest
 
 
+def _checked(label: str, path: Path, expected: str | None, fresh: bool, fix: str) -> str:
+    """``path``'s sha256, a ``ModelError`` naming ``label`` when it is not ``expected``."""
+    digest = file_sha256(path, fresh=fresh)
+    if expected and digest != expected:
+        raise ModelError(
+            f"{label} {path} is corrupt (sha256 {digest[:12]}..., expected {expected[:12]}...){fix}"
+        )
+    return digest
+
+
 def verify(model: ModelFile, *, fresh: bool = False) -> str:
     """Check a model file (and its adapter) against the expected sha256; returns the model
     file's actual digest."""
     if not model.path.is_file():
         raise ModelError(f"model {model.name}: file {model.path} does not exist")
-    digest = file_sha256(model.path, fresh=fresh)
-    if model.sha256 and digest != model.sha256:
-        raise ModelError(
-            f"model {model.name}: {model.path} is corrupt (sha256 {digest[:12]}..., expected "
-            f"{model.sha256[:12]}...); run `localbt models prepare`"
-        )
+    fix = "; run `localbt models prepare`"
+    digest = _checked(f"model {model.name}:", model.path, model.sha256, fresh, fix)
     if model.adapter is not None:
         if not model.adapter.is_file():
             raise ModelError(f"model {model.name}: adapter {model.adapter} does not exist")
-        got = file_sha256(model.adapter, fresh=fresh)
-        if model.adapter_sha256 and got != model.adapter_sha256:
-            raise ModelError(
-                f"model {model.name}: adapter {model.adapter} is corrupt (sha256 {got[:12]}..., "
-                f"expected {model.adapter_sha256[:12]}...)"
-            )
+        _checked(f"model {model.name}: adapter", model.adapter, model.adapter_sha256, fresh, "")
     return digest
 
 
