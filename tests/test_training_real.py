@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from localbt.errors import ModelError
-from localbt.generation.fragment import GenerationSettings, decode_answer, spec_for
+from localbt.generation.fragment import GenerationSettings, decode_answer, spec_for, target_text
 from localbt.generation.prompts import source_phases
 from localbt.kb.store import load_kb
 from localbt.llm import presets
@@ -79,13 +79,45 @@ def test_adapter_and_manifest_say_what_they_were_made_from(trained, tiny_kb: Pat
     assert trained.losses[-1] < trained.losses[0] / 4  # it did learn the pair
 
 
-def test_llama_applies_the_adapter_under_the_grammar(trained, tiny_kb: Path) -> None:  # type: ignore[no-untyped-def]
-    """The adapter's decoder writes what it learned, the base model alone does not. The
-    grammar has the learned answer's shape (the pipeline's would have the source's)."""
+def _trained_pair(trained, tiny_kb: Path):  # type: ignore[no-untyped-def]
     manifest = json.loads(manifest_path(trained.adapter).read_text())
     kb = load_kb(tiny_kb)
     ((pair_target, pair_source),) = [tuple(p) for p in manifest["pairs"]["trained_on"]]
-    target, source = kb.get(pair_target), kb.get(pair_source)
+    return kb.get(pair_target), kb.get(pair_source), manifest
+
+
+def test_llama_computes_what_was_trained(trained, tiny_kb: Path) -> None:  # type: ignore[no-untyped-def]
+    """llama.cpp on the Q4_K_M base with the GGUF adapter gives the learned answer the same
+    probability as transformers with the trained LoRA (measured 2026-12-24 on the shipped
+    adapter: -1.398 and -1.398 nats per token; base alone -1.673 and -1.676), and far more than
+    the base model alone: the adapter file's tensor names, shapes and scale are right."""
+    from localbt.generation.prompts import phase_step_prompt
+    from localbt.training.base import LlamaTokenizer, load_trainable
+    from localbt.training.pairs import grammar_answer
+    from localbt.training.verify import (
+        llama_answer_logprob,
+        load_adapter_into,
+        transformers_answer_logprob,
+    )
+
+    target, source, _ = _trained_pair(trained, tiny_kb)
+    base = presets.resolve("gemma-3-270m")
+    prompt = phase_step_prompt(source, target_text(parse_task(target.task), None))
+    tokenizer = LlamaTokenizer(base.path)
+    pair = tokenizer.pair(prompt, grammar_answer(target, GenerationSettings()))
+    tokenizer.close()
+    tuned = llama_answer_logprob(base.path, trained.adapter, pair)
+    plain = llama_answer_logprob(base.path, None, pair)
+    net = load_adapter_into(load_trainable(base.path, threads=2), trained.adapter)
+    reference = transformers_answer_logprob(net, pair)
+    assert abs(tuned - reference) < 0.1, (tuned, reference)
+    assert tuned > plain + 0.5, (tuned, plain)
+
+
+def test_llama_applies_the_adapter_under_the_grammar(trained, tiny_kb: Path) -> None:  # type: ignore[no-untyped-def]
+    """Decoding under the Phase-Step grammar (with the learned answer's shape) with the adapter
+    writes another answer than the base model alone, closer to the learned one."""
+    target, source, _ = _trained_pair(trained, tiny_kb)
     settings = GenerationSettings(
         frequency_penalty=0.0, refuse_repeats=False, refuse_source_subject=False, balanced=False
     )
@@ -101,21 +133,12 @@ def test_llama_applies_the_adapter_under_the_grammar(trained, tiny_kb: Path) -> 
     untrained = decode_answer(plain, source, target.task, spec, settings=settings).phases
     tuned.close()
 
-    # The learned answer's own words (the target's parts and actions), and how many of them
-    # each decoder writes. llama.cpp with the adapter does not reproduce the learned answer step
-    # for step (1 of 12 steps in the run of 2026-12-18, although the training loss fell
-    # fourfold: docs/training.md, "Open").
     def words(phases: list[list[str]]) -> set[str]:
         return {w for p in phases for s in p for w in re.findall(r"[a-z]{4,}", s.lower())}
 
-    learned, tuned_words, plain_words = words(wanted), words(got), words(untrained)
-    tuned_share = len(learned & tuned_words) / len(learned)
-    plain_share = len(learned & plain_words) / len(learned)
-    # Measured 2026-12-18: 0.20 of the learned words with the adapter, 0.17 without: llama.cpp
-    # applies the adapter and moves the answer toward what was learned, but weakly (the open
-    # question of docs/training.md).
+    learned = words(wanted)
     assert got != untrained
-    assert tuned_share > plain_share, (got, untrained, wanted)
+    assert len(learned & words(got)) > len(learned & words(untrained)), (got, untrained, wanted)
 
 
 def test_a_killed_run_resumes_to_the_same_bytes(trained, tiny_kb: Path, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]

@@ -26,6 +26,9 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
                 f"--set {raw!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(known))}"
             )
         text = value.strip()
+        if key == "precision":
+            changes[key] = text
+            continue
         if key == "modules":
             changes[key] = tuple(m.strip() for m in text.split(",") if m.strip())
             continue

@@ -8,6 +8,7 @@ from typing import Any
 from localbt.errors import UsageError
 
 #: The projections LoRA adapts, by their transformers names (Gemma 3; Llama-like models too).
+PRECISIONS = ("bfloat16", "float32")
 DEFAULT_MODULES = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
 
 
@@ -39,6 +40,11 @@ class TrainSettings:
     max_tokens: int = 768
     seed: int = 0
     threads: int = 2
+    #: The matrix products' number format: "bfloat16" (autocast; the LoRA weights and the
+    #: optimizer stay float32) trains about 2x faster than "float32" on CPUs with bf16
+    #: instructions (measured in docs/benchmarks.md); the answer log-probabilities differ by
+    #: under 0.01 nats per token.
+    precision: str = "bfloat16"
     #: Optimizer steps between two checkpoints.
     checkpoint_every: int = 10
     extra: dict[str, Any] = field(default_factory=dict)
@@ -61,6 +67,11 @@ class TrainSettings:
         for name, ok in checks:
             if not ok:
                 raise UsageError(f"training setting {name}={getattr(self, name)!r} is out of range")
+        if self.precision not in PRECISIONS:
+            raise UsageError(
+                f"training setting precision={self.precision!r}: expected one of "
+                + ", ".join(PRECISIONS)
+            )
         if not self.modules:
             raise UsageError("training setting modules is empty")
 

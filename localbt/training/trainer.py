@@ -232,6 +232,7 @@ def train(
         start, losses = int(state["step"]), list(state["losses"])
         _say(progress, f"resumed from {ckpt} at step {start}/{steps_total}")
 
+    bf16 = settings.precision == "bfloat16"
     tokens_done, t0 = 0, time.monotonic()
     done = start
     try:
@@ -244,7 +245,8 @@ def train(
             for index in batch:
                 pair = tokenized[index]
                 ids = torch.tensor(pair.ids, dtype=torch.long)
-                loss = answer_loss(net, ids, pair.prompt_len)
+                with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+                    loss = answer_loss(net, ids, pair.prompt_len)
                 (loss / len(batch)).backward()
                 step_loss += float(loss.detach()) / len(batch)
                 tokens_done += len(pair.ids)
