@@ -22,6 +22,7 @@ def _run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str]:
         (["--out", "x.lora.gguf", "--set", "rank=0"], "rank=0 is out of range"),
         (["--out", "x.lora.gguf", "--set", "colour=blue"], "expected KEY=VALUE with KEY one of"),
         (["--out", "x.lora.gguf", "--set", "epochs=many"], "'many' is not a number"),
+        (["--out", "x.lora.gguf", "--set", "precision=fp8"], "expected one of bfloat16, float32"),
         (["--out", "x.lora.gguf", "--model", "no-such-model"], "unknown model 'no-such-model'"),
     ],
 )
