@@ -20,7 +20,7 @@ import os
 import shutil
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
@@ -264,45 +264,87 @@ def run_batch(
     manifest_extra: Callable[[], Mapping[str, Any]] | None = None,
     progress: Progress | None = None,
     model_identity: Callable[[str | None], object] | None = None,
+    executor: Executor | None = None,
+    manifest_fields: Mapping[str, Any] | None = None,
 ) -> BatchReport:
     """Run ``jobs`` into ``out``. ``generator_for(model)`` returns the (cached) pipeline of a
     model name, so each model loads once per batch. Batch-wide ``options`` are overridden by
     a job's own. Errors of one job are recorded, never raised. ``model_identity(model)`` says
-    what a model name stands for (its file and digest) in the jobs' fingerprints."""
+    what a model name stands for (its file and digest) in the jobs' fingerprints.
+
+    ``executor`` runs the jobs elsewhere (worker processes, ``localbt.batch.workers``) and
+    yields their outcomes in any order; the summary and manifest are written here, in job order,
+    whatever order the jobs finish in. ``manifest_fields`` go into the manifest as they are
+    (``shard``: which part of a larger batch this run is)."""
     try:
         batch_options = check_options(dict(options or {}))
     except ValueError as exc:
         raise UsageError(f"batch option: {exc}") from None
     prepare_out_dir(out, resume=resume, force=force)
+    identity = model_identity or (lambda name: name)
+    if executor is None:
+        executor = _serial_executor(generator_for, identity)
     with outdir.locked(out):
         outdir.clear_leftovers(out, PARTIAL_PREFIX, OLD_PREFIX)
-        return _run_locked(jobs, out, generator_for, batch_options, resume=resume,
+        return _run_locked(jobs, out, executor, batch_options, resume=resume,
                            manifest_extra=manifest_extra, progress=progress or Progress(len(jobs)),
-                           model_identity=model_identity or (lambda name: name))
+                           manifest_fields=manifest_fields or {})
+
+
+#: Runs jobs (each with its position in the batch) into ``out`` and yields each one's position
+#: and outcome as it finishes, in any order. Arguments: the jobs, ``out``, the batch-wide options
+#: and ``resume``.
+Executor = Callable[
+    [Sequence[tuple[int, Job]], Path, Mapping[str, Any], bool], Iterator[tuple[int, "JobOutcome"]]
+]
+
+
+def _serial_executor(
+    generator_for: Callable[[str | None], TreeGenerator], model_identity: Callable[[str | None], object]
+) -> Executor:
+    """The jobs one after the other in this process, in job order."""
+
+    def execute(
+        todo: Sequence[tuple[int, Job]], out: Path, batch_options: Mapping[str, Any], resume: bool
+    ) -> Iterator[tuple[int, JobOutcome]]:
+        for position, job in todo:
+            yield position, run_one(job, out, generator_for, batch_options, resume=resume,
+                                    model_identity=model_identity)
+
+    return execute
 
 
 def _run_locked(
     jobs: Sequence[Job],
     out: Path,
-    generator_for: Callable[[str | None], TreeGenerator],
+    executor: Executor,
     batch_options: Mapping[str, Any],
     *,
     resume: bool,
     manifest_extra: Callable[[], Mapping[str, Any]] | None,
     progress: Progress,
-    model_identity: Callable[[str | None], object],
+    manifest_fields: Mapping[str, Any],
 ) -> BatchReport:
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-    report = BatchReport()
+    slots: list[JobOutcome | None] = [None] * len(jobs)
     last_summary = float("-inf")
-    for job in jobs:
-        outcome = _run_one(job, out, generator_for, batch_options, resume=resume, model_identity=model_identity)
-        report.outcomes.append(outcome)
-        progress.update(outcome)
-        progress.notes(outcome)
-        if time.monotonic() - last_summary >= SUMMARY_EVERY:
-            _write_summary(out, report, total=len(jobs))
-            last_summary = time.monotonic()
+
+    def done() -> BatchReport:
+        return BatchReport([o for o in slots if o is not None])
+
+    try:
+        for position, outcome in executor(list(enumerate(jobs)), out, batch_options, resume):
+            slots[position] = outcome
+            progress.update(outcome)
+            progress.notes(outcome)
+            if time.monotonic() - last_summary >= SUMMARY_EVERY:
+                _write_summary(out, done(), total=len(jobs))
+                last_summary = time.monotonic()
+    except KeyboardInterrupt:
+        # Ctrl-C: the summary says what is done; ``--resume`` does the rest.
+        _write_summary(out, done(), total=len(jobs))
+        raise
+    report = done()
     _write_summary(out, report, total=len(jobs))
     manifest = {
         "format": "localbt.manifest/1",
@@ -313,17 +355,23 @@ def _run_locked(
         "options": batch_options,
         "jobs": len(jobs),
         "failed": len(report.failed),
+        **manifest_fields,
     }
     if manifest_extra is not None:
         try:
             manifest.update(manifest_extra())
         except Exception as exc:  # the manifest is written whatever the environment says
             manifest["environment_error"] = f"{type(exc).__name__}: {shown(str(exc), 200)}"
-    atomic_write_text(out / "manifest.json", _dumps(manifest))
+    write_manifest(out, manifest)
     return report
 
 
-def _run_one(
+def write_manifest(out: Path, manifest: Mapping[str, Any]) -> None:
+    """``DIR/manifest.json``, atomically, in the one layout every run and merge uses."""
+    atomic_write_text(out / "manifest.json", _dumps(manifest))
+
+
+def run_one(
     job: Job,
     out: Path,
     generator_for: Callable[[str | None], TreeGenerator],
@@ -332,6 +380,8 @@ def _run_one(
     resume: bool,
     model_identity: Callable[[str | None], object],
 ) -> JobOutcome:
+    """One job into ``out/<id>/`` (or skipped, under ``resume``, when done before); its outcome.
+    Public so that worker processes run a job exactly as the batch itself does."""
     if job.error is not None:
         return JobOutcome(job.id, job.task, job.line, "error", error=job.error)
     job_dir = out / job.id
@@ -374,14 +424,19 @@ def _run_one(
 
 
 def _write_summary(out: Path, report: BatchReport, *, total: int) -> None:
-    outcomes = report.outcomes
+    write_summary(out, [o.to_json() for o in report.outcomes], total=total)
+
+
+def write_summary(out: Path, results: Sequence[Mapping[str, Any]], *, total: int) -> None:
+    """``DIR/summary.json`` from the jobs' summary rows (``JobOutcome.to_json``), in job order;
+    a merge of shards writes its summary through here too, so the bytes cannot drift."""
     summary = {
         "format": "localbt.summary/1",
         "jobs": total,
-        "done": len(outcomes),
-        "ok": sum(o.status in {"ok", "skipped"} for o in outcomes),
-        "failed": len(report.failed),
-        "results": [o.to_json() for o in outcomes],
+        "done": len(results),
+        "ok": sum(r["status"] in {"ok", "skipped"} for r in results),
+        "failed": sum(r["status"] == "error" for r in results),
+        "results": list(results),
     }
     # A lone surrogate that slipped into a message is escaped, never a reason to lose the summary.
     atomic_write_bytes(out / "summary.json", _dumps(summary).encode("utf-8", "backslashreplace"))
