@@ -25,6 +25,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "run",
         "Generate a tree for every job of JOBS (.txt, .jsonl or .yaml) into DIR.",
     ),
+    "merge": (
+        "localbt.commands.merge",
+        "merge",
+        "Merge the output folders of `run --shard K/N` (all N of them) into one batch folder.",
+    ),
     "kb": (
         "localbt.commands.kb",
         "kb",

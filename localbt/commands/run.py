@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Any
 
@@ -10,6 +11,17 @@ import click
 from localbt.batch.runner import JobOutcome, Progress
 from localbt.commands.options import generation_options, kb_option, quiet_option, threads_option
 from localbt.files import read_text_file
+
+#: Upper bound of ``--workers`` (each worker loads every model it uses).
+MAX_WORKERS = 64
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity), the default total of ``--workers``."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not Linux
+        return os.cpu_count() or 1
 
 
 class _Silent(Progress):
@@ -27,6 +39,14 @@ class _Silent(Progress):
 @click.option("--force", is_flag=True, help="Run into a non-empty DIR, replacing the jobs' folders.")
 @click.option("--format", "fmt", type=click.Choice(["text", "json"]), default="text",
               show_default=True, help="The closing summary as a table, or summary.json's content.")
+@click.option("--shard", "shard_text", metavar="K/N", default=None,
+              help="Run only shard K of N (jobs split by a hash of their id; merge the shards' "
+                   "folders with `localbt merge`).")
+@click.option("--workers", type=click.IntRange(1, MAX_WORKERS), default=1, show_default=True,
+              help="Worker processes, each with its own models and threads // N decoder threads.")
+@click.option("--dask", "dask_address", metavar="ADDRESS", default=None,
+              help="Run the jobs on a Dask cluster (scheduler address, e.g. tcp://host:8786); "
+                   "its workers must see DIR. Needs the `cluster` extra.")
 @quiet_option
 @generation_options
 @kb_option
@@ -37,6 +57,9 @@ def run(
     resume: bool,
     force: bool,
     fmt: str,
+    shard_text: str | None,
+    workers: int,
+    dask_address: str | None,
     quiet: bool,
     model: str | None,
     job_options: dict[str, Any],
@@ -50,45 +73,62 @@ def run(
     """
     from localbt.batch import jobs
     from localbt.batch import runner as batch
+    from localbt.batch.generators import PipelineFactory
+    from localbt.batch.manifest import describe_environment
+    from localbt.batch.shard import parse_shard, select
     from localbt.config import force_offline
 
     force_offline()
+    if workers > 1 and dask_address is not None:
+        raise click.UsageError("--workers and --dask contradict each other: choose one")
+    shard = parse_shard(shard_text) if shard_text is not None else None
     job_list = jobs.read_jobs(jobs_file)
     if not job_list:
         raise click.UsageError(f"jobs file {jobs_file} holds no jobs")
-    pipelines: dict[str | None, Any] = {}
+    fields: dict[str, Any] = {}
+    if shard is not None:
+        job_list, fields["shard"] = select(job_list, shard)
+    factory = PipelineFactory(model, kb_dir, threads)
+    local = factory.open()
+    if shard is not None:  # so that a merge refuses shards run with another --model
+        fields["shard"]["model"] = local.model_identity(None)
+    executor: Any = None
+    described = local.describe
+    if workers > 1:
+        from localbt.batch.workers import WorkerPool, threads_per_worker
+        from localbt.config import THREADS_ENV
+        from localbt.config import threads as env_threads
 
-    def generator_for(name: str | None) -> Any:
-        from localbt.pipeline import Pipeline
+        # The machine's budget: --threads, else $LOCALBT_THREADS, else every core we may use.
+        total = threads or (env_threads() if os.environ.get(THREADS_ENV) else available_cores())
+        pool = WorkerPool(PipelineFactory(model, kb_dir, threads_per_worker(total, workers)), workers)
+        executor, described = pool, pool.describe
+    elif dask_address is not None:
+        from localbt.batch.cluster import DaskExecutor
 
-        key = name or model
-        if key not in pipelines:
-            pipelines[key] = Pipeline(model=key, kb_dir=kb_dir, threads=threads)
-        return pipelines[key]
-
-    def model_identity(name: str | None) -> Any:
-        """A model name in a job's fingerprint: its name and its file's content hash."""
-        from localbt.llm import presets
-
-        return presets.identity(name or model)
+        dask = DaskExecutor.connect(dask_address, factory)
+        executor, described = dask, dask.describe
 
     def manifest_extra() -> dict[str, Any]:
-        from localbt.batch.manifest import describe_environment
+        return describe_environment(described(), jobs_file=jobs_file)
 
-        described = {k: p.describe() for k, p in sorted(pipelines.items(), key=lambda kv: str(kv[0]))}
-        return describe_environment(described, jobs_file=jobs_file)
-
-    report = batch.run_batch(
-        job_list,
-        out_dir,
-        generator_for,
-        options=job_options,
-        resume=resume,
-        force=force,
-        manifest_extra=manifest_extra,
-        model_identity=model_identity,
-        progress=_Silent(len(job_list)) if quiet else None,
-    )
+    try:
+        report = batch.run_batch(
+            job_list,
+            out_dir,
+            local.generator_for,
+            options=job_options,
+            resume=resume,
+            force=force,
+            manifest_extra=manifest_extra,
+            model_identity=local.model_identity,
+            progress=_Silent(len(job_list)) if quiet else None,
+            executor=executor,
+            manifest_fields=fields,
+        )
+    finally:
+        if dask_address is not None:
+            executor.close()
     if fmt == "json":
         click.echo(read_text_file(out_dir / "summary.json"), nl=False)
     else:
