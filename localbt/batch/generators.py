@@ -39,6 +39,7 @@ class PipelineGenerators:
     model: str | None
     kb_dir: Path | None
     threads: int | None
+    holdout: bool = False
     pipelines: dict[str | None, Any] = field(default_factory=dict)
 
     def generator_for(self, name: str | None) -> TreeGenerator:
@@ -46,7 +47,10 @@ class PipelineGenerators:
 
         key = name or self.model
         if key not in self.pipelines:
-            self.pipelines[key] = Pipeline(model=key, kb_dir=self.kb_dir, threads=self.threads)
+            extra = {"holdout": True} if self.holdout else {}
+            self.pipelines[key] = Pipeline(
+                model=key, kb_dir=self.kb_dir, threads=self.threads, **extra
+            )
         return self.pipelines[key]  # type: ignore[no-any-return]
 
     def model_identity(self, name: str | None) -> object:
@@ -65,11 +69,13 @@ class PipelineGenerators:
 
 @dataclass(frozen=True)
 class PipelineFactory:
-    """The real pipelines: the CLI's ``--model``, ``--kb`` and the per-process thread count."""
+    """The real pipelines: the CLI's ``--model``, ``--kb`` and the per-process thread count;
+    ``holdout`` for measurements on tasks the KB does not hold (``Pipeline(holdout=True)``)."""
 
     model: str | None = None
     kb_dir: Path | None = None
     threads: int | None = None
+    holdout: bool = False
 
     def open(self) -> PipelineGenerators:
-        return PipelineGenerators(self.model, self.kb_dir, self.threads)
+        return PipelineGenerators(self.model, self.kb_dir, self.threads, self.holdout)
