@@ -38,6 +38,10 @@ TREE_FILES = outdir.TREE_FILES
 #: The summary is rewritten after a job at most this often (seconds), and once at the end, so a
 #: batch of many instant jobs (invalid lines, skipped jobs) costs linear time, not quadratic.
 SUMMARY_EVERY = 1.0
+#: ... and no sooner than this many times as long as the last rewrite took: a summary of 100,000
+#: rows takes most of a second to write (fsync included), so a fixed interval alone would let
+#: the rewrites take a share of the batch that grows with its size (scripts/bench_scale.py).
+SUMMARY_BACKOFF = 10.0
 PARTIAL_PREFIX = ".partial-"
 OLD_PREFIX = ".old-"
 
@@ -328,6 +332,7 @@ def _run_locked(
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     slots: list[JobOutcome | None] = [None] * len(jobs)
     last_summary = float("-inf")
+    last_cost = 0.0
 
     def done() -> BatchReport:
         return BatchReport([o for o in slots if o is not None])
@@ -337,9 +342,11 @@ def _run_locked(
             slots[position] = outcome
             progress.update(outcome)
             progress.notes(outcome)
-            if time.monotonic() - last_summary >= SUMMARY_EVERY:
+            if time.monotonic() - last_summary >= max(SUMMARY_EVERY, SUMMARY_BACKOFF * last_cost):
+                began = time.monotonic()
                 _write_summary(out, done(), total=len(jobs))
                 last_summary = time.monotonic()
+                last_cost = last_summary - began
     except KeyboardInterrupt:
         # Ctrl-C: the summary says what is done; ``--resume`` does the rest.
         _write_summary(out, done(), total=len(jobs))
