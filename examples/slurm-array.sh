@@ -14,6 +14,8 @@
 #
 #SBATCH --job-name=localbt
 #SBATCH --array=1-8
+# At least 2 cores a task: the sentence encoder takes min(2, cores) threads, and its vectors
+# differ between 1 and 2 threads (docs/benchmarks.md), so every shard should have the same.
 #SBATCH --cpus-per-task=2
 #SBATCH --mem=3G
 #SBATCH --time=12:00:00

@@ -167,3 +167,12 @@ def test_merge_output_must_be_new_and_apart(
     empty.mkdir()
     assert main(["merge", *map(str, dirs), "--out", str(empty)]) == 0
     assert (empty / "summary.json").is_file()
+
+
+def test_shards_decoded_with_other_threads_are_refused_by_name(
+    jobs_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    dirs = _shards(jobs_file, tmp_path, 2, "--threads", "1")
+    assert _run(jobs_file, tmp_path / "t2", "--shard", "2/2", "--threads", "2") in (0, 1)
+    err = _merge_error([dirs[0], tmp_path / "t2"], tmp_path / "merged", capsys)
+    assert "differs between" in err and "in 'threads'" in err

@@ -167,9 +167,14 @@ def _pipelines(runs: Sequence[ShardRun]) -> dict[str, Any]:
     for run in runs:
         for name, description in (run.manifest.get("pipelines") or {}).items():
             if name in out and out[name] != description:
+                keys = sorted(
+                    k
+                    for k in set(out[name]) | set(description)
+                    if out[name].get(k) != description.get(k)
+                )
                 raise MergeError(
-                    f"model {name} differs between {owner[name].name} and {run.name} "
-                    "(another model file, KB or settings)"
+                    f"the pipeline of model {name} differs between {owner[name].name} and "
+                    f"{run.name} in {', '.join(map(repr, keys))} (another model file, KB or settings)"
                 )
             out.setdefault(name, description)
             owner.setdefault(name, run)
