@@ -43,7 +43,8 @@ class _Silent(Progress):
               help="Run only shard K of N (jobs split by a hash of their id; merge the shards' "
                    "folders with `localbt merge`).")
 @click.option("--workers", type=click.IntRange(1, MAX_WORKERS), default=1, show_default=True,
-              help="Worker processes, each with its own models and threads // N decoder threads.")
+              help="Worker processes on this machine, each loading the models once and decoding "
+                   "with T // N threads (T: --threads, else $LOCALBT_THREADS, else the cores).")
 @click.option("--dask", "dask_address", metavar="ADDRESS", default=None,
               help="Run the jobs on a Dask cluster (scheduler address, e.g. tcp://host:8786); "
                    "its workers must see DIR. Needs the `cluster` extra.")
