@@ -9,9 +9,9 @@ once per job; jobs in one worker process run one at a time (a decoder is not thr
 Dask worker should have one thread and ``--threads`` decoder threads.
 
 Dask rather than Ray: Dask distributed is pure Python (a small install that pip resolves from
-wheels), starts a local cluster of processes in about a second, and its scheduler already
-reschedules the task of a worker that died; a task that keeps killing workers comes back as
-that job's error. Nothing is retried here that Dask has not.
+wheels, no service of its own), a test can start a real ``LocalCluster`` of processes, and its
+scheduler already reschedules the task of a worker that died; a task that keeps killing workers
+comes back as that job's error. Nothing is retried here that Dask has not.
 """
 
 from __future__ import annotations
