@@ -22,10 +22,12 @@ from localbt.construction.capabilities import default_profile, load_profile, par
 from localbt.construction.construct import construct
 from localbt.encoder import ENCODER_ID
 from localbt.errors import KBError, UsageError
-from localbt.generation.fragment import GenerationSettings, generate_fragment, reused_fragment
+from localbt.generation.fragment import generate_fragment
 from localbt.generation.grammar import MAX_PHASES
 from localbt.generation.neighbours import NEIGHBOURS
+from localbt.generation.reuse import reused_fragment
 from localbt.generation.selection import Candidate, best_of, same_task, same_task_first
+from localbt.generation.settings import GenerationSettings
 from localbt.kb.retrieve import get_retriever
 from localbt.kb.store import load_kb
 from localbt.llm import presets

@@ -30,7 +30,7 @@ from typing import Any
 
 from localbt.config import REPO_DIR
 from localbt.evaluation.tasks import read_tasks
-from localbt.generation.fragment import settings_from_pairs
+from localbt.generation.settings import settings_from_pairs
 from localbt.pipeline import Pipeline
 
 #: Context of the plain Llama: room for the longest Phase-Step prompt and answer.

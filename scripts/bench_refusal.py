@@ -21,7 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from localbt.encoder import get_encoder
-from localbt.generation.fragment import read_answer
+from localbt.generation.answer import read_answer
 from localbt.generation.grammar import GrammarSpec, build_gbnf
 from localbt.generation.prompts import phase_step_prompt
 from localbt.generation.stepguard import StepGuard, affinity_judge

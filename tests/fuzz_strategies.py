@@ -962,7 +962,7 @@ def check_answer(text: str) -> None:
     """A decoder answer: ``read_answer`` raises only ``DecodeError``; the Phase-Step stage with
     that answer ends in a tree that writes and reads back, or in one ``LocalBTError``."""
     from localbt.errors import DecodeError
-    from localbt.generation.fragment import read_answer
+    from localbt.generation.answer import read_answer
 
     try:
         phases, _ = read_answer(text)

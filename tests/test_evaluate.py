@@ -192,7 +192,7 @@ def test_holdout_never_retrieves_the_target_itself(encoder) -> None:  # type: ig
 
 @pytest.mark.encoder
 def test_the_kb_tree_of_the_task_itself_is_used_without_a_model_call(encoder) -> None:  # type: ignore[no-untyped-def]
-    from localbt.generation.fragment import reused_fragment
+    from localbt.generation.reuse import reused_fragment
     from localbt.kb.store import load_kb
     from localbt.taskspec import parse_task
 

@@ -166,7 +166,7 @@ def test_a_guard_that_refuses_nothing_changes_nothing(packaged_decoder, kb) -> N
 
 
 def test_a_refused_step_is_decoded_again_from_its_start(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
-    from localbt.generation.fragment import read_answer
+    from localbt.generation.answer import read_answer
 
     llama = packaged_decoder._llama
     grammar = build_gbnf(GrammarSpec.exact(2, (2, 3), max_step_words=6))
@@ -201,7 +201,8 @@ def test_refusals_are_bounded_per_step(packaged_decoder, kb) -> None:  # type: i
 def test_sending_a_line_back_early_changes_no_answer_and_saves_tokens(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
     """``refuse_early`` only fires when the finished line would be refused anyway: the answer is
     the same token for token, with fewer tokens decoded for the refused lines."""
-    from localbt.generation.fragment import GenerationSettings, step_guard
+    from localbt.generation.request import step_guard
+    from localbt.generation.settings import GenerationSettings
 
     class Late:
         """The same guard, asked only about finished lines."""

@@ -8,15 +8,12 @@ import pytest
 from paper_trees import WHEEL
 
 from localbt.errors import DecodeError
-from localbt.generation.fragment import (
-    GenerationSettings,
-    decode_phases,
-    generate_fragment,
-    read_answer,
-    spec_for,
-)
+from localbt.generation.answer import read_answer
+from localbt.generation.fragment import decode_phases, generate_fragment
 from localbt.generation.grammar import GrammarSpec, build_gbnf, max_tokens
 from localbt.generation.prompts import CHAT_INSTRUCTION
+from localbt.generation.request import spec_for
+from localbt.generation.settings import GenerationSettings
 from localbt.llm import FakeDecoder
 from localbt.llm.base import grammar_sha256
 from localbt.taskspec import parse_task

@@ -13,14 +13,11 @@ import re
 import pytest
 from paper_trees import WHEEL
 
-from localbt.generation.fragment import (
-    GenerationSettings,
-    decode_answer,
-    generate_fragment,
-    read_answer,
-    spec_for,
-)
+from localbt.generation.answer import read_answer
+from localbt.generation.fragment import decode_answer, generate_fragment
 from localbt.generation.grammar import GrammarSpec, build_gbnf
+from localbt.generation.request import spec_for
+from localbt.generation.settings import GenerationSettings
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
 

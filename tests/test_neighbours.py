@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from localbt.generation.fragment import GenerationSettings, step_guard
 from localbt.generation.neighbours import foreign_subject_words, vouched_words
+from localbt.generation.request import step_guard
+from localbt.generation.settings import GenerationSettings
 from localbt.tree import TaskTree, three_layer
 
 

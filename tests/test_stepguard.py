@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from localbt.generation.fragment import GenerationSettings, step_guard
+from localbt.generation.request import step_guard
+from localbt.generation.settings import GenerationSettings
 from localbt.generation.stepguard import StepGuard
 from tests.paper_trees import WHEEL
 
@@ -132,7 +133,7 @@ def test_settings_from_key_value_pairs() -> None:
     import pytest
 
     from localbt.errors import UsageError
-    from localbt.generation.fragment import settings_from_pairs
+    from localbt.generation.settings import settings_from_pairs
 
     assert settings_from_pairs([]) is None
     s = settings_from_pairs(["guard_retries=2", "guard-answer-retries=none", "steps=3,3"])

@@ -6,8 +6,8 @@ import re
 
 import pytest
 
-from localbt.generation.fragment import GenerationSettings
 from localbt.generation.prompts import phase_step_prompt, render_phases
+from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.training.holdout import evaluation_tasks, extra_exclusions, held_out_ids, key_of
 from localbt.training.pairs import build_pairs, grammar_answer, grammar_step

@@ -15,8 +15,10 @@ from pathlib import Path
 import pytest
 
 from localbt.errors import ModelError
-from localbt.generation.fragment import GenerationSettings, decode_answer, spec_for
+from localbt.generation.fragment import decode_answer
 from localbt.generation.prompts import source_phases
+from localbt.generation.request import spec_for
+from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.llm import presets
 from localbt.llm.adapter_file import read_metadata

@@ -13,7 +13,7 @@ from localbt.evaluation.report import markdown, write_outputs
 from localbt.evaluation.results import TreeResult
 from localbt.evaluation.runner import Context, run_eval
 from localbt.evaluation.tasks import parse_prompts, read_tasks, spread
-from localbt.generation.fragment import settings_from_pairs
+from localbt.generation.settings import settings_from_pairs
 from localbt.llm import presets
 
 

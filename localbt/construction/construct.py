@@ -81,7 +81,7 @@ def construct(
     ``strategy`` ("recursive", "verbs" or "none") with ``source`` in the prompt, conditions added.
 
     ``steps`` bounds the sub-steps of one expansion; ``settings`` is passed to the decoder call
-    (``localbt.generation.fragment.GenerationSettings``); ``palette`` (default: the profile's)
+    (``localbt.generation.settings.GenerationSettings``); ``palette`` (default: the profile's)
     binds leaves to skills and decomposes composite verbs without a decoder call.
     """
     profile = profile or default_profile()

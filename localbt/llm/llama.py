@@ -162,7 +162,7 @@ class LlamaDecoder(Decoder):
         if needed <= self._n_ctx:
             return
         # Never beyond the model's training context: there the budget shrinks instead, and a
-        # cut answer keeps its complete prefix (fragment.read_answer).
+        # cut answer keeps its complete prefix (generation.answer.read_answer).
         limit = max(self._n_ctx_train or needed, MIN_CTX)
         size = min(max(MIN_CTX, -(-needed // CTX_STEP) * CTX_STEP), limit)
         if size > self._n_ctx:

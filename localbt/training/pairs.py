@@ -20,10 +20,11 @@ import re
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 
-from localbt.generation.fragment import GenerationSettings, target_text
 from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
 from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
+from localbt.generation.request import target_text
 from localbt.generation.selection import same_task
+from localbt.generation.settings import GenerationSettings
 from localbt.taskspec import TaskSpec, parse_task
 from localbt.tree import TaskTree
 
