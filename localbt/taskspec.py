@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from localbt.errors import UsageError
+from localbt.errors import LocalBTError, UsageError
 
 #: Longer tasks are refused: a one-line task is what the method is for, and the prompt must fit.
 MAX_TASK_CHARS = 300
@@ -100,3 +100,11 @@ def parse_task(text: str) -> TaskSpec:
         rest = rest[: m.start()]
     core = rest.strip(" ,;.") or cleaned
     return TaskSpec(text=cleaned, core=core, tool=tool or None, phases=phases, verbs=verbs)
+
+
+def retrieval_text(query: str) -> str:
+    """The core phrase of a one-line task; long texts (summaries) are used as they are."""
+    try:
+        return parse_task(query).core
+    except LocalBTError:
+        return query.strip()

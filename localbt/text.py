@@ -13,6 +13,7 @@ import difflib
 import functools
 import re
 import unicodedata
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 
@@ -165,6 +166,15 @@ def near_repeat(a: str, b: str, *, threshold: float = COPY_THRESHOLD) -> bool:
 _ES_PLURAL = re.compile(r"^(.{2,}(?:sh|ch|x|ss))e$")  # "dishes" is "dishe" after drop_plural_s
 #: Nouns of work whose verb the suffix rules of ``verb_of_noun`` cannot find.
 _WORK_NOUNS: dict[str, str] = {"assembly": "assemble", "maintenance": "maintain", "setup": "set up"}
+
+
+def near_repeat_rate(steps: Sequence[str]) -> float:
+    """Share of steps that say again what an earlier step said, word for word or by meaning
+    (``near_repeat``); 0 for no steps."""
+    if not steps:
+        return 0.0
+    hits = sum(1 for i, s in enumerate(steps) if any(near_repeat(s, e) for e in steps[:i]))
+    return hits / len(steps)
 
 
 def verb_of_noun(word: str) -> str | None:

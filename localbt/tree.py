@@ -233,6 +233,32 @@ def actions(root: Node) -> list[Node]:
     return [n for _, n in walk(root) if n.type == ACTION]
 
 
+def step_texts(tree: Node | TaskTree) -> list[str]:
+    """Names of every Action, depth first: the "steps" that best-of-k and the measures count."""
+    return [n.name for n in actions(tree.root if isinstance(tree, TaskTree) else tree)]
+
+
+def phase_compliance(tree: Node | TaskTree, phases: int | None) -> bool | None:
+    """Did the tree get the asked-for number of phases? ``None`` when none was asked for."""
+    if phases is None:
+        return None
+    root = tree.root if isinstance(tree, TaskTree) else tree
+    return sum(1 for c in root.children if not c.is_leaf) == phases
+
+
+def portable_control(type_: str) -> str:
+    """The built-in control a custom control becomes in portable mode (nearest in behaviour):
+    what the exporters write and what the plan check reads a custom control as."""
+    low = type_.lower()
+    if "parallel" in low:
+        return "Parallel"
+    if any(w in low for w in ("fallback", "selector", "recovery", "roundrobin", "switch")):
+        return "ReactiveFallback" if "reactive" in low else "Fallback"
+    if "reactive" in low:
+        return "ReactiveSequence"
+    return "Sequence"
+
+
 def depth(root: Node) -> int:
     """Number of layers: a lone leaf has depth 1, a Phase-Step tree depth 3."""
     deepest, stack = 0, [(root, 1)]

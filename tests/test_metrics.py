@@ -9,7 +9,15 @@ import pytest
 
 from localbt.evaluation import checks
 from localbt.evaluation import measures as metrics
-from localbt.tree import TaskTree, action, condition, fallback, sequence, three_layer
+from localbt.tree import (
+    TaskTree,
+    action,
+    condition,
+    fallback,
+    phase_compliance,
+    sequence,
+    three_layer,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -108,9 +116,9 @@ def test_source_copy_rate() -> None:
 
 def test_phase_compliance() -> None:
     root = three_layer("t", [["a"], ["b"], ["c"]])
-    assert metrics.phase_compliance(root, 3) is True
-    assert metrics.phase_compliance(root, 5) is False
-    assert metrics.phase_compliance(root, None) is None
+    assert phase_compliance(root, 3) is True
+    assert phase_compliance(root, 5) is False
+    assert phase_compliance(root, None) is None
 
 
 def test_primitive_rate_with_a_judge() -> None:

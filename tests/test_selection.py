@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 
 from localbt.errors import UsageError
-from localbt.evaluation.measures import near_repeat_rate
 from localbt.generation.selection import Candidate, best_of, same_task_first, score_candidate
+from localbt.text import near_repeat_rate
 from localbt.tree import SourceRef, TaskTree, three_layer
 
 WHEEL = TaskTree("Wheel assembly", three_layer("Wheel assembly", [

@@ -19,10 +19,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+from localbt import xmlsafe
 from localbt.config import VERSION
 from localbt.errors import LocalBTError, XMLImportError
 from localbt.files import atomic_write_text
-from localbt.formats import xmlsafe
 
 LOCK_FILE = ".localbt.lock"
 MARKER_FILE = ".localbt-job.json"

@@ -23,10 +23,10 @@ from typing import Any
 
 import yaml
 
+from localbt import xmlsafe
 from localbt.construction.semantics import DEFAULT_CAPACITY, Fact, parse_fact
 from localbt.errors import FormatError, LocalBTError, UsageError
 from localbt.files import TextFileKind, read_text_file, yaml_error
-from localbt.formats import xmlsafe
 
 ACTION_KIND = "Action"
 CONDITION_KIND = "Condition"

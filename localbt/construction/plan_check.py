@@ -23,7 +23,6 @@ from typing import Any
 
 from localbt.construction.palette import ACTION_KIND, Palette, Skill
 from localbt.construction.semantics import Fact, World
-from localbt.formats.btcpp_nodes import portable_control
 from localbt.tree import (
     ACTION,
     BUILTIN_CONTROLS,
@@ -33,6 +32,7 @@ from localbt.tree import (
     Category,
     Node,
     child_segment,
+    portable_control,
 )
 
 #: Controls whose success path is one child (a Fallback's first that succeeds).

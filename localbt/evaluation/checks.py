@@ -11,9 +11,8 @@ from typing import TYPE_CHECKING
 
 from localbt.construction.grounding import ground_step, is_primitive
 from localbt.errors import LocalBTError
-from localbt.evaluation.measures import step_texts
 from localbt.formats.ticking import tick
-from localbt.tree import Node, TaskTree
+from localbt.tree import Node, TaskTree, step_texts
 
 if TYPE_CHECKING:
     from localbt.construction.capabilities import RobotProfile

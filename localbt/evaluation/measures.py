@@ -33,17 +33,12 @@ from collections.abc import Sequence
 from typing import Any
 
 from localbt.evaluation.mating import is_mating
-from localbt.text import COPY_THRESHOLD, near_repeat, normalize_step, step_similarity
-from localbt.tree import ACTION, CONDITION, Node, TaskTree, walk
+from localbt.text import COPY_THRESHOLD, normalize_step, step_similarity
+from localbt.tree import ACTION, CONDITION, Node, TaskTree, step_texts, walk
 
 
 def _root(tree: Node | TaskTree) -> Node:
     return tree.root if isinstance(tree, TaskTree) else tree
-
-
-def step_texts(tree: Node | TaskTree) -> list[str]:
-    """Names of every Action, depth first (the "steps" the measures below count)."""
-    return [n.name for _, n in walk(_root(tree)) if n.type == ACTION]
 
 
 # --- the paper's measures ------------------------------------------------------------------
@@ -140,24 +135,7 @@ def target_affinity(
 # --- compliance ----------------------------------------------------------------------------
 
 
-def phase_compliance(tree: Node | TaskTree, phases: int | None) -> bool | None:
-    """Did the tree get the asked-for number of phases? ``None`` when none was asked for."""
-    if phases is None:
-        return None
-    root = _root(tree)
-    return sum(1 for c in root.children if not c.is_leaf) == phases
-
-
 def mean(values: Sequence[float | int | bool | None]) -> float | None:
     """Average of the non-``None`` values (``None`` when there are none)."""
     vals = [float(v) for v in values if v is not None]
     return sum(vals) / len(vals) if vals else None
-
-
-def near_repeat_rate(steps: Sequence[str]) -> float:
-    """Share of steps that say again what an earlier step said, word for word or by meaning
-    (``localbt.text.near_repeat``); 0 for no steps."""
-    if not steps:
-        return 0.0
-    hits = sum(1 for i, s in enumerate(steps) if any(near_repeat(s, e) for e in steps[:i]))
-    return hits / len(steps)

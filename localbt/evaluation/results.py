@@ -8,9 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from localbt.evaluation.measures import step_texts
 from localbt.evaluation.paper import PAPER_TABLE4, PAPER_TABLE5
-from localbt.tree import Node, TaskTree
+from localbt.tree import Node, TaskTree, step_texts
 
 
 @dataclass

@@ -45,7 +45,8 @@ from localbt.generation.prompts import ps_none_prompt
 from localbt.generation.selection import same_task
 from localbt.pipeline import FragmentResult, Pipeline
 from localbt.taskspec import parse_task
-from localbt.tree import Node, TaskTree
+from localbt.text import near_repeat_rate
+from localbt.tree import Node, TaskTree, phase_compliance, step_texts
 
 #: Free-text (PS-none) answers are bounded so a rambling model cannot stall the run.
 PS_NONE_MAX_TOKENS = 200
@@ -106,12 +107,12 @@ def measure(
     wanted = ctx.concepts.get(task.strip().lower())
     return {
         "concept_coverage": None if wanted is None else coverage(tree, wanted),
-        "near_repeat_rate": measures.near_repeat_rate(measures.step_texts(tree)),
+        "near_repeat_rate": near_repeat_rate(step_texts(tree)),
         "R": measures.structure_ratio(tree.root),
         "N_total": measures.n_total(tree.root),
         "N_mate": measures.n_mate(tree.root) if domain == "assembly" else None,
         "phases": sum(1 for c in tree.root.children if not c.is_leaf),
-        "phase_compliance": measures.phase_compliance(tree.root, phases),
+        "phase_compliance": phase_compliance(tree.root, phases),
         "duplicate_step_rate": measures.duplicate_step_rate(tree.root),
         # Copying a source whose task *is* the target is the right answer, not a failure.
         "source_copy_rate": (

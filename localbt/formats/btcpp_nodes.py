@@ -83,18 +83,6 @@ def is_custom(node: Node) -> bool:
     return not node.is_leaf and node.type not in BUILTIN_COMPOSITES
 
 
-def portable_control(type_: str) -> str:
-    """The built-in control a custom control becomes in portable mode (nearest in behaviour)."""
-    low = type_.lower()
-    if "parallel" in low:
-        return "Parallel"
-    if any(w in low for w in ("fallback", "selector", "recovery", "roundrobin", "switch")):
-        return "ReactiveFallback" if "reactive" in low else "Fallback"
-    if "reactive" in low:
-        return "ReactiveSequence"
-    return "Sequence"
-
-
 def derive_id(text: str, *, max_len: int = 48) -> str:
     """CamelCase identifier of a step text: ``"Put car at a conveyor"`` -> ``PutCarAtAConveyor``.
 

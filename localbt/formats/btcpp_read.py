@@ -5,7 +5,7 @@ remapping applied, cycles refused), the v3 generic forms ``<Action ID=...>``/``<
 ID=...>``/``<Control ID=...>``/``<Decorator ID=...>``, v3 renamed nodes, TreeNodesModel, ports,
 comments and localbt's own portable files (``btcpp_write``). Real-world breakage that has one
 sensible reading is repaired and noted in ``extra["import_notes"]``. The XML is untrusted (see
-``xmlsafe``).
+``localbt.xmlsafe``).
 """
 
 from __future__ import annotations
@@ -26,7 +26,6 @@ from localbt.formats.btcpp_nodes import (
     V3_RENAMES,
     is_condition_name,
 )
-from localbt.formats.xmlsafe import Element, parse
 from localbt.tree import (
     ACTION,
     BUILTIN_DECORATORS,
@@ -38,6 +37,7 @@ from localbt.tree import (
     validate,
 )
 from localbt.tree import MAX_NODES as TREE_MAX_NODES
+from localbt.xmlsafe import Element, parse
 
 #: Attributes of a ``<SubTree>`` element that are not port remappings.
 _SUBTREE_OWN = frozenset({"ID", "name", "__shared_blackboard", "_autoremap", "__autoremap"})

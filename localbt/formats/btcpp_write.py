@@ -39,7 +39,6 @@ from localbt.formats.btcpp_nodes import (
     derive_id,
     is_custom,
     main_tree_id,
-    portable_control,
 )
 from localbt.tree import (
     ACTION,
@@ -49,6 +48,7 @@ from localbt.tree import (
     Node,
     TaskTree,
     child_segment,
+    portable_control,
     validate,
     walk,
 )

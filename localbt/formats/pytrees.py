@@ -16,8 +16,15 @@ from typing import TYPE_CHECKING, Any
 
 from localbt.errors import ExportError, shown
 from localbt.formats import StubTrace, TickLimits, TickResult, check_visits, tick_ready, tick_root
-from localbt.formats.btcpp_nodes import portable_control
-from localbt.tree import BUILTIN_CONTROLS, CONDITION, Category, Node, TaskTree, validate
+from localbt.tree import (
+    BUILTIN_CONTROLS,
+    CONDITION,
+    Category,
+    Node,
+    TaskTree,
+    portable_control,
+    validate,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     import py_trees

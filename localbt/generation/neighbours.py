@@ -25,7 +25,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 from localbt.generation.prompts import source_phases
-from localbt.kb.retrieve import retrieval_text
+from localbt.taskspec import retrieval_text
 from localbt.text import step_words, subject_words
 from localbt.tree import TaskTree
 

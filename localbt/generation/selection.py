@@ -23,10 +23,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from localbt.errors import UsageError
-from localbt.evaluation import measures as metrics
 from localbt.taskspec import parse_task
-from localbt.text import step_similarity, step_words, subject_words, task_key
-from localbt.tree import TaskTree
+from localbt.text import near_repeat_rate, step_similarity, step_words, subject_words, task_key
+from localbt.tree import TaskTree, phase_compliance, step_texts
 
 
 @dataclass(frozen=True)
@@ -109,12 +108,12 @@ def score_candidate(
 ) -> CandidateScore:
     """Score one fragment for ``task`` among ``others`` (the other candidates); higher is better.
     ``phases`` is the asked-for phase count (``None``: not asked)."""
-    steps = metrics.step_texts(tree)
+    steps = step_texts(tree)
     retrieval = float(tree.source.score) if tree.source is not None and tree.source.score is not None else 0.0
-    agree = agreement(steps, [metrics.step_texts(o) for o in others])
+    agree = agreement(steps, [step_texts(o) for o in others])
     target = target_word_share(steps, task)
-    repeats = metrics.near_repeat_rate(steps)
-    phase_ok = metrics.phase_compliance(tree.root, phases)
+    repeats = near_repeat_rate(steps)
+    phase_ok = phase_compliance(tree.root, phases)
     w = weights
     total = (
         w.retrieval * retrieval

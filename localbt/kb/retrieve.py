@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from localbt.encoder import Encoder, get_encoder
-from localbt.errors import KBError, LocalBTError
+from localbt.errors import KBError
 from localbt.kb import index as kbindex
 from localbt.kb.embedding import (
     BM25,
@@ -28,7 +28,7 @@ from localbt.kb.embedding import (
     weights_for,
 )
 from localbt.kb.store import KnowledgeBase, load_kb
-from localbt.taskspec import TaskSpec, parse_task
+from localbt.taskspec import TaskSpec, retrieval_text
 from localbt.tree import TaskTree
 
 if TYPE_CHECKING:
@@ -39,14 +39,6 @@ SCORE_DIGITS = 6
 
 #: With an approximate index, the dense and lexical top lists are merged from this many each.
 CANDIDATES = 64
-
-
-def retrieval_text(query: str) -> str:
-    """The core phrase of a one-line task; long texts (summaries) are used as they are."""
-    try:
-        return parse_task(query).core
-    except LocalBTError:
-        return query.strip()
 
 
 def _id_ranks(ids: Sequence[str]) -> np.ndarray:
