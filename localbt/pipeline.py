@@ -26,7 +26,7 @@ from localbt.generation.fragment import generate_fragment
 from localbt.generation.grammar import MAX_PHASES
 from localbt.generation.neighbours import NEIGHBOURS
 from localbt.generation.reuse import reused_fragment
-from localbt.generation.selection import Candidate, best_of, same_task, same_task_first
+from localbt.generation.selection import Candidate, best_of, same_task_first
 from localbt.generation.settings import GenerationSettings
 from localbt.kb.retrieve import get_retriever
 from localbt.kb.store import load_kb
@@ -200,7 +200,7 @@ class Pipeline:
 
     def generate(
         self,
-        task: str,
+        task: str | TaskSpec,
         *,
         source: str | None = None,
         phases: int | None = None,
@@ -212,8 +212,9 @@ class Pipeline:
         """The complete tree of ``task``. ``source`` (a KB id) skips retrieval; ``phases``
         fixes the phase count; ``expand``/``verbs``/``profile`` set the construction;
         ``repair=False`` keeps a tree whose steps cannot run where they stand as it is
-        (``localbt.construction.plan_check``; the violations are recorded either way)."""
-        spec = parse_task(task)
+        (``localbt.construction.plan_check``; the violations are recorded either way).
+        ``task`` is parsed here unless it comes parsed; every later stage is handed the spec."""
+        spec = task if isinstance(task, TaskSpec) else parse_task(task)
         phases = self._check_phases(spec, phases)
         robot = self._profile(profile, verbs)
         first_call = len(self.decoder.calls)
@@ -245,11 +246,11 @@ class Pipeline:
         )
 
     def fragment(
-        self, task: str, *, source: str | None = None, phases: int | None = None
+        self, task: str | TaskSpec, *, source: str | None = None, phases: int | None = None
     ) -> FragmentResult:
         """The 3-layer fragment ``generate`` grows its tree from, without construction: the same
         retrieval and best-of-k, nothing grounded or expanded (what ``localbt eval`` measures)."""
-        spec = parse_task(task)
+        spec = task if isinstance(task, TaskSpec) else parse_task(task)
         phases = self._check_phases(spec, phases)
         first_call = len(self.decoder.calls)
         fragment, source_tree, candidates = self._best_fragment(spec, source, phases)
@@ -279,10 +280,11 @@ class Pipeline:
         return robot
 
     def _sources(
-        self, spec: TaskSpec, source: str | None
+        self, spec: TaskSpec, source: str | None, own: frozenset[str]
     ) -> tuple[list[tuple[TaskTree, float | None]], list[TaskTree]]:
         """The sources to prompt with (best first), and the procedures retrieved for the task
-        that the step guard asks about the source's words (``localbt.generation.neighbours``)."""
+        that the step guard asks about the source's words (``localbt.generation.neighbours``).
+        ``own``: the ids of the task's own KB entries."""
         kb = self._kb()
         if source is not None:
             return [(kb.get(source), None)], []
@@ -292,7 +294,7 @@ class Pipeline:
         ranked = self._retriever().search(spec.core, depth, normalize=False)
         found = [(kb.get(entry_id), round(score, SCORE_DIGITS)) for entry_id, score in ranked]
         if self.holdout:
-            found = [pair for pair in found if not same_task(pair[0].task, spec.text)]
+            found = [pair for pair in found if pair[0].id not in own]
             if not found:
                 raise KBError(f"holdout: no KB entry other than {spec.text!r} in the top {depth}")
         neighbours = [tree for tree, _ in found[:NEIGHBOURS]]
@@ -301,7 +303,7 @@ class Pipeline:
             trees = "tree" if len(sources) == 1 else "trees"
             self._progress(f"retrieved {len(sources)} source {trees} ({time.monotonic() - began:.1f} s)")
         if not self.holdout:
-            sources = same_task_first(sources, spec.text)
+            sources = same_task_first(sources, own)
         return close_sources(sources), neighbours
 
     def _best_fragment(
@@ -310,8 +312,9 @@ class Pipeline:
         """One fragment per source, the best kept. A candidate whose decode fails raises its
         ``DecodeError`` and so fails the task: the other candidates are not a silent fallback,
         so what is measured (``localbt eval``) is what a user gets."""
-        sources, neighbours = self._sources(spec, source)
-        if source is None and self.reuse_same_task and same_task(sources[0][0].task, spec.text):
+        own = frozenset(self._kb().entries_of(spec))
+        sources, neighbours = self._sources(spec, source, own)
+        if source is None and self.reuse_same_task and sources[0][0].id in own:
             # Retrieval found the task's own procedure (never under holdout): it is the answer.
             reused = reused_fragment(spec, sources[0][0], phases=phases, score=sources[0][1])
             if reused is not None:
@@ -330,16 +333,17 @@ class Pipeline:
                 settings=self.settings,
                 score=score,
                 neighbours=neighbours,
+                own_source=src.id in own,
             )
             for src, score in sources
         ]
         if len(fragments) == 1:
-            self._note_adapted(spec, sources[0], source)
+            self._note_adapted(sources[0], source, own)
             return fragments[0], sources[0][0], []
 
         ranked = best_of(
             [Candidate(tree, src, rank) for rank, (tree, (src, _)) in enumerate(zip(fragments, sources))],
-            task=spec.text,
+            task=spec,
             phases=phases if phases is not None else spec.phases,
         )
         candidates = [
@@ -348,16 +352,16 @@ class Pipeline:
         ]
         chosen = ranked.best.tree
         chosen = replace(chosen, extra={**chosen.extra, "candidates": candidates})
-        self._note_adapted(spec, sources[ranked.index], source)
+        self._note_adapted(sources[ranked.index], source, own)
         return chosen, sources[ranked.index][0], candidates
 
     def _note_adapted(
-        self, spec: TaskSpec, chosen: tuple[TaskTree, float | None], named: str | None
+        self, chosen: tuple[TaskTree, float | None], named: str | None, own: frozenset[str]
     ) -> None:
         """Tell the user that the tree is another task's procedure adapted (retrieval found no
         entry of the task): its content is what that procedure says, so it wants reading."""
         tree, score = chosen
-        if self._progress is None or named is not None or same_task(tree.task, spec.text):
+        if self._progress is None or named is not None or tree.id in own:
             return
         similarity = f", similarity {score:.2f}" if score is not None else ""
         self._progress(

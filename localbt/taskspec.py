@@ -8,14 +8,19 @@ lines to the prompt.
 
 Tool detection is a heuristic: a trailing "with/using <phrase>" is a tool, so "Align wheel with
 wheel hub" reads as core "Align wheel", tool "wheel hub". The full text still goes to the model.
+
+A task is parsed once, where it comes in (``localbt generate``, ``Pipeline.generate``), and the
+``TaskSpec`` is what every later stage is handed: its ``key`` (``localbt.text.task_key`` of the
+core) is what "the same task" means everywhere, so no stage parses the text again to compare.
 """
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from localbt.errors import LocalBTError, UsageError
+from localbt.text import task_key
 
 #: Longer tasks are refused: a one-line task is what the method is for, and the prompt must fit.
 MAX_TASK_CHARS = 300
@@ -35,20 +40,29 @@ _PHASES_RE = re.compile(
 _TOOL_RE = re.compile(r"\s+(?:with|using)\s+(?:an?\s+|the\s+)?(?P<tool>[^,;]+?)\s*$", re.I)
 
 
+#: What a task does, in one word order (``localbt.text.task_key``): equal keys, same task.
+TaskKey = tuple[str, ...]
+
+
 @dataclass(frozen=True)
 class TaskSpec:
-    """A task sentence and the options it carries."""
+    """A task sentence, the options it carries, and its ``key`` (derived from ``core``)."""
 
     text: str
     core: str
     tool: str | None = None
     phases: int | None = None
     verbs: tuple[str, ...] | None = None
+    key: TaskKey = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "key", task_key(self.core))
 
 
 def clean(text: str) -> str:
     """One line, single spaces, no control characters."""
-    text = "".join(ch if ch.isprintable() else " " for ch in text)
+    if not text.isprintable():  # the character loop only where there is something to replace
+        text = "".join(ch if ch.isprintable() else " " for ch in text)
     return _SPACE_RE.sub(" ", text).strip()
 
 
@@ -67,9 +81,9 @@ def _split_verbs(raw: str) -> tuple[str, ...]:
 
 def parse_task(text: str) -> TaskSpec:
     """Parse a one-line task; raises ``UsageError`` for a blank or over-long task."""
-    if text is None or not clean(text):
+    cleaned = clean(text) if text is not None else ""
+    if not cleaned:
         raise UsageError("the task is empty: give a one-line task such as 'Desktop assembly'")
-    cleaned = clean(text)
     if len(cleaned) > MAX_TASK_CHARS:
         raise UsageError(
             f"the task is {len(cleaned)} characters long; the limit is {MAX_TASK_CHARS} "
@@ -108,3 +122,21 @@ def retrieval_text(query: str) -> str:
         return parse_task(query).core
     except LocalBTError:
         return query.strip()
+
+
+def task_key_of(text: str) -> TaskKey | None:
+    """The key of a task text, None for a text that is no task line (an imported summary):
+    what a knowledge base computes once per entry when it loads."""
+    try:
+        return parse_task(text).key
+    except LocalBTError:
+        return None
+
+
+def same_task(a: str, b: str) -> bool:
+    """Two task texts name the same task once normalized (case, articles, punctuation, options
+    such as "in N phases"), whichever way each is phrased ("Nightstand assembly" is "Assemble a
+    nightstand": ``task_key``). Both texts are parsed: where one side is already a ``TaskSpec``
+    or a KB entry, compare keys instead (``TaskSpec.key``, ``KnowledgeBase.entries_of``)."""
+    key = task_key_of(a)
+    return key is not None and key == task_key_of(b)

@@ -37,6 +37,7 @@ from localbt.formats.treejson import dumps, loads
 from localbt.generation.fragment import generate_fragment
 from localbt.kb.store import load_kb
 from localbt.llm.presets import load_decoder
+from localbt.taskspec import parse_task
 from localbt.tree import TaskTree, three_layer
 
 #: text-davinci-003's fragment for "Desktop assembly" (paper Table 3).
@@ -122,7 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     profile = default_profile()
 
     t0 = time.perf_counter()
-    fragment = generate_fragment("Desktop assembly", source, decoder)
+    fragment = generate_fragment(parse_task("Desktop assembly"), source, decoder)
     t_frag = time.perf_counter() - t0
     n_frag_calls = len(decoder.calls)
 

@@ -22,9 +22,8 @@ import sys
 
 from localbt.errors import LocalBTError
 from localbt.evaluation.concepts import ConceptTask, coverage, read_concepts
-from localbt.generation.selection import same_task
 from localbt.kb.retrieve import get_retriever
-from localbt.taskspec import retrieval_text
+from localbt.taskspec import retrieval_text, same_task
 
 #: Retrieval looks this much deeper than the largest k, so that held-out entries leave enough.
 SLACK = 8

@@ -13,9 +13,9 @@ from localbt.evaluation import report, runner
 from localbt.evaluation import tasks as evaltasks
 from localbt.evaluation.freetext import parse_free_text
 from localbt.evaluation.measures import phase_action_counts, structure_ratio
-from localbt.generation.selection import same_task
 from localbt.llm.fake import FakeDecoder
 from localbt.pipeline import Pipeline
+from localbt.taskspec import same_task
 
 TASKS = """# comment
 assembly\tDesk assembly

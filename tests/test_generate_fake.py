@@ -44,7 +44,7 @@ def test_decode_phases_reads_answer_and_records_call() -> None:
 
 def test_generate_fragment_builds_valid_three_layer_tree_with_source() -> None:
     fake = FakeDecoder([ANSWER])
-    tree = generate_fragment("Desktop assembly", WHEEL, fake, score=0.5)
+    tree = generate_fragment(parse_task("Desktop assembly"), WHEEL, fake, score=0.5)
     validate(tree.root)
     assert tree.task == "Desktop assembly" and tree.root.name == "Desktop assembly"
     assert tree.source is not None and (tree.source.id, tree.source.task, tree.source.score) == ("wheel-assembly", "Wheel assembly", 0.5)
@@ -54,7 +54,7 @@ def test_generate_fragment_builds_valid_three_layer_tree_with_source() -> None:
 
 def test_phases_option_rides_in_target_and_grammar() -> None:
     fake = FakeDecoder([ANSWER])
-    generate_fragment("Desktop assembly", WHEEL, fake, phases=2)
+    generate_fragment(parse_task("Desktop assembly"), WHEEL, fake, phases=2)
     (call,) = fake.calls
     assert "Target Task: Desktop assembly in 2 phases\n" in call.prompt
     assert call.grammar is not None and "root ::= phase1 phase2\n" in call.grammar
@@ -77,7 +77,7 @@ def test_spec_from_source_shape_and_exact_counts() -> None:
 
 def test_truncated_answer_keeps_complete_prefix_and_says_so() -> None:
     fake = FakeDecoder(["Phase 1.\nStep 1. Pick the cup;\nStep 2. Place the cup.\nPhase 2.\nStep 1. Wipe the"])
-    tree = generate_fragment("Table setting", WHEEL, fake)
+    tree = generate_fragment(parse_task("Table setting"), WHEEL, fake)
     assert phases_of(tree.root) == [["Pick the cup", "Place the cup"]]
     assert tree.extra["generation"]["truncated"] is True
 
@@ -95,7 +95,7 @@ def test_budget_cut_is_reported() -> None:
 def test_text_outside_the_form_is_named() -> None:
     fake = FakeDecoder(["Phase 1.\nStep 1. Pick the cup.\n" + "x " * 100])
     with pytest.raises(DecodeError, match="not a Phase-Step line"):
-        generate_fragment("Table setting", WHEEL, fake)
+        generate_fragment(parse_task("Table setting"), WHEEL, fake)
 
 
 def test_steps_without_phase_header_are_one_phase() -> None:
@@ -120,16 +120,16 @@ def test_garbage_line_named() -> None:
 
 def test_chat_models_get_the_instruction() -> None:
     fake = FakeDecoder([ANSWER], prompt_style="chat")
-    generate_fragment("Desktop assembly", WHEEL, fake)
+    generate_fragment(parse_task("Desktop assembly"), WHEEL, fake)
     assert fake.calls[0].prompt.startswith(CHAT_INSTRUCTION)
     off = FakeDecoder([ANSWER], prompt_style="chat")
-    generate_fragment("Desktop assembly", WHEEL, off, settings=GenerationSettings(chat_instruction=False))
+    generate_fragment(parse_task("Desktop assembly"), WHEEL, off, settings=GenerationSettings(chat_instruction=False))
     assert off.calls[0].prompt.startswith("Source Task:")
 
 
 def test_settings_reach_the_decoder() -> None:
     fake = FakeDecoder([ANSWER])
-    generate_fragment("Desktop assembly", WHEEL, fake, settings=GenerationSettings(frequency_penalty=0.7, repeat_penalty=1.1))
+    generate_fragment(parse_task("Desktop assembly"), WHEEL, fake, settings=GenerationSettings(frequency_penalty=0.7, repeat_penalty=1.1))
     assert fake.calls[0].sampling == {"frequency_penalty": 0.7, "presence_penalty": 0.0, "repeat_penalty": 1.1}
 
 
@@ -163,9 +163,9 @@ def test_repeated_steps_dropped_but_phase_count_kept() -> None:
         "Step 3. Add tea to  the Kettle;\nStep 4. Boil water.\n"
         "Phase 2.\nStep 1. Boil water;\nStep 2. Add tea to the kettle.\n"
     )
-    tree = generate_fragment("Make tea in 2 phases", WHEEL, FakeDecoder([looping]))
+    tree = generate_fragment(parse_task("Make tea in 2 phases"), WHEEL, FakeDecoder([looping]))
     assert phases_of(tree.root) == [["Put tea in a kettle", "Add tea to the kettle", "Boil water"], ["Boil water"]]
     assert tree.extra["generation"]["dropped_repeats"] == 2
-    kept = generate_fragment("Make tea in 2 phases", WHEEL, FakeDecoder([looping]),
+    kept = generate_fragment(parse_task("Make tea in 2 phases"), WHEEL, FakeDecoder([looping]),
                              settings=GenerationSettings(drop_repeated_steps=False))
     assert sum(len(p) for p in phases_of(kept.root)) == 6 and "generation" not in kept.extra

@@ -8,11 +8,10 @@ from pathlib import Path
 import pytest
 
 from localbt.config import REPO_DIR
-from localbt.generation.selection import same_task
 from localbt.kb.embedding import LONG, SHORT, humanize, tokenize, weights_for
 from localbt.kb.retrieve import Retriever, get_retriever
 from localbt.kb.store import load_kb
-from localbt.taskspec import parse_task, retrieval_text
+from localbt.taskspec import parse_task, retrieval_text, same_task
 
 QUERIES = Path(__file__).parent / "data" / "domain_queries.tsv"
 

@@ -123,8 +123,8 @@ def test_each_shape_decodes_for_real(packaged_decoder, spec: GrammarSpec) -> Non
 
 def test_full_generation_valid_and_deterministic(packaged_decoder) -> None:  # type: ignore[no-untyped-def]
     settings = GenerationSettings(max_step_words=8)
-    a = generate_fragment("Desktop assembly", WHEEL, packaged_decoder, settings=settings)
-    b = generate_fragment("Desktop assembly", WHEEL, packaged_decoder, settings=settings)
+    a = generate_fragment(parse_task("Desktop assembly"), WHEEL, packaged_decoder, settings=settings)
+    b = generate_fragment(parse_task("Desktop assembly"), WHEEL, packaged_decoder, settings=settings)
     validate(a.root)
     assert 2 <= len(phases_of(a.root)) <= 4
     assert a == b

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from localbt.generation.selection import same_task
+from localbt.taskspec import same_task
 from localbt.text import task_key, verb_of_noun
 
 
@@ -59,3 +59,53 @@ def test_nouns_of_work_name_their_verb() -> None:
             "table",
         )
     ] == ["install", "replace", "clean", "cut", "prepare", "calibrate", "repair", "assemble", None]
+
+
+def test_the_spec_carries_its_key_and_the_kb_answers_by_look_up() -> None:
+    from localbt.kb.store import kb_from_entries
+    from localbt.taskspec import parse_task, task_key_of
+    from localbt.tree import TaskTree, three_layer
+
+    spec = parse_task("Assemble a desktop in 3 phases")
+    assert spec.key == task_key("Desktop assembly") == task_key_of("Desktop assembly")
+    assert task_key_of("") is None  # no task line: no key, never "the same task"
+
+    def entry(entry_id: str, task: str) -> TaskTree:
+        return TaskTree(task, three_layer(task, [["Pick it"]]), id=entry_id, domain="assembly")
+
+    kb = kb_from_entries(
+        [
+            entry("b", "Desktop assembly"),
+            entry("a", "Assemble the desktop"),
+            entry("c", "Wheel assembly"),
+        ]
+    )
+    assert kb.entries_of(spec) == ("a", "b")
+    assert kb.entries_of(parse_task("Chair assembly")) == ()
+    assert kb.task_keys["c"] == task_key("Wheel assembly")
+
+
+def test_generate_parses_the_task_once_and_never_when_handed_the_spec(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Every parse of a task text goes through ``taskspec.clean``: counting its calls with the
+    task counts the parses, whichever module asked."""
+    from localbt import taskspec
+    from localbt.llm import FakeDecoder
+    from localbt.pipeline import Pipeline
+
+    answer = "Phase 1.\nStep 1. Pick the desktop case;\nStep 2. Place the desktop case.\n"
+    pipeline = Pipeline(decoder=FakeDecoder(lambda prompt: answer), expand="none")
+    assert pipeline._kb().task_keys  # the KB's own keys: computed once, not per task
+    task = "Desktop assembly in 1 phase"
+    seen: list[str] = []
+    real_clean = taskspec.clean
+    monkeypatch.setattr(taskspec, "clean", lambda text: seen.append(text) or real_clean(text))
+    pipeline.generate(task, source="wheel-assembly")
+    assert seen.count(task) == 1
+    seen.clear()
+    spec = taskspec.parse_task(task)
+    seen.clear()
+    pipeline.generate(spec, source="wheel-assembly")
+    pipeline.fragment(spec, source="wheel-assembly")
+    assert [t for t in seen if "Desktop" in t] == []

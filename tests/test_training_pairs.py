@@ -9,7 +9,8 @@ import pytest
 from localbt.generation.prompts import phase_step_prompt, render_phases
 from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
-from localbt.training.holdout import evaluation_tasks, extra_exclusions, held_out_ids, key_of
+from localbt.taskspec import task_key_of
+from localbt.training.holdout import evaluation_tasks, extra_exclusions, held_out_ids
 from localbt.training.pairs import build_pairs, grammar_answer, grammar_step
 from localbt.training.settings import TrainSettings
 from localbt.training.trainer import pair_order
@@ -100,12 +101,12 @@ def test_no_evaluation_task_is_a_target_or_source_of_the_shipped_pairs() -> None
     assert set(extra_exclusions()) <= set(kb.ids)  # the hand-made list names real entries
     tasks = evaluation_tasks()
     assert len(tasks) >= 90
-    keys = {key_of(e.task): [] for e in entries}
+    keys = {task_key_of(e.task): [] for e in entries}
     for e in entries:
-        keys[key_of(e.task)].append(e.id)
+        keys[task_key_of(e.task)].append(e.id)
     for task in tasks:
-        assert key_of(task) is not None, task
-        assert set(keys.get(key_of(task), ())) <= set(held), task
+        assert task_key_of(task) is not None, task
+        assert set(keys.get(task_key_of(task), ())) <= set(held), task
     ids = kb.ids
     ranked = {i: ids[(n + 1) % len(ids) :] + ids[: (n + 1) % len(ids)] for n, i in enumerate(ids)}
     pairs = build_pairs(entries, ranked, held_out=held).pairs

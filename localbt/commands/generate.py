@@ -65,13 +65,13 @@ def generate(
 ) -> None:
     """Generate the behavior tree of TASK, e.g. "Make coffee with coffee machine in 5 phases"."""
     force_offline()
-    parse_task(task)  # refuse a bad task before loading a model
+    spec = parse_task(task)  # refuse a bad task before loading a model
     pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads,
                         best_of=best_of or DEFAULT_BEST_OF,
                         progress=None if quiet else stderr_progress)
     first = len(pipeline.decoder.calls)
     try:
-        result = pipeline.generate(task, **job_options)
+        result = pipeline.generate(spec, **job_options)
     finally:
         if verbose:
             for i, call in enumerate(pipeline.decoder.calls[first:], 1):

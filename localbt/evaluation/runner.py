@@ -42,9 +42,8 @@ from localbt.evaluation.report import summarize
 from localbt.evaluation.results import EvalReport, TreeResult
 from localbt.evaluation.tasks import FIXED_SOURCES, EvalTask, best_of_for
 from localbt.generation.prompts import ps_none_prompt
-from localbt.generation.selection import same_task
 from localbt.pipeline import FragmentResult, Pipeline
-from localbt.taskspec import parse_task
+from localbt.taskspec import parse_task, task_key_of
 from localbt.text import near_repeat_rate
 from localbt.tree import Node, TaskTree, phase_compliance, step_texts
 
@@ -103,7 +102,7 @@ def measure(
     ctx: Context,
 ) -> dict[str, Any]:
     """Every measure of one parsed tree (``None`` where a measure does not apply)."""
-    phases = parse_task(task).phases
+    spec = parse_task(task)
     wanted = ctx.concepts.get(task.strip().lower())
     return {
         "concept_coverage": None if wanted is None else coverage(tree, wanted),
@@ -112,11 +111,11 @@ def measure(
         "N_total": measures.n_total(tree.root),
         "N_mate": measures.n_mate(tree.root) if domain == "assembly" else None,
         "phases": sum(1 for c in tree.root.children if not c.is_leaf),
-        "phase_compliance": phase_compliance(tree.root, phases),
+        "phase_compliance": phase_compliance(tree.root, spec.phases),
         "duplicate_step_rate": measures.duplicate_step_rate(tree.root),
         # Copying a source whose task *is* the target is the right answer, not a failure.
         "source_copy_rate": (
-            None if source is None or same_task(source.task, task)
+            None if source is None or task_key_of(source.task) == spec.key
             else measures.source_copy_rate(tree, source)
         ),
         "target_affinity": None if source is None else measures.target_affinity(

@@ -23,7 +23,7 @@ from localbt.generation.request import build_prompt, spec_for, step_guard, targe
 from localbt.generation.reuse import source_ref
 from localbt.generation.settings import GenerationSettings
 from localbt.llm.base import FINISH_LENGTH, Decoder
-from localbt.taskspec import TaskSpec, parse_task
+from localbt.taskspec import TaskSpec
 from localbt.tree import TaskTree, three_layer
 
 
@@ -36,9 +36,11 @@ def decode_answer(
     purpose: str = "phase-step",
     settings: GenerationSettings | None = None,
     neighbours: Sequence[TaskTree] = (),
+    own_source: bool | None = None,
 ) -> DecodedAnswer:
     """Prompt, decode under the grammar of ``spec``, read back; raises ``DecodeError`` if empty.
-    ``neighbours``: the other procedures retrieved for the target (``step_guard``)."""
+    ``neighbours``: the other procedures retrieved for the target; ``own_source``: whether the
+    source is the target's own procedure (both: ``step_guard``)."""
     settings = settings or GenerationSettings()
     prompt = build_prompt(decoder, source, target, settings)
     completion = decoder.complete(
@@ -47,7 +49,7 @@ def decode_answer(
         max_tokens=max_tokens(spec),
         purpose=purpose,
         sampling=settings.sampling(),
-        guard=(guard := step_guard(source, target, settings, neighbours)),
+        guard=(guard := step_guard(source, target, settings, neighbours, own_source=own_source)),
     )
     phases, complete = read_answer(completion.text, source=f"{purpose} answer for {target!r}")
     truncated = completion.finish_reason == FINISH_LENGTH or not complete
@@ -69,7 +71,7 @@ def decode_phases(
 
 
 def generate_fragment(
-    spec_or_task: TaskSpec | str,
+    task: TaskSpec,
     source: TaskTree,
     decoder: Decoder,
     *,
@@ -78,10 +80,11 @@ def generate_fragment(
     score: float | None = None,
     purpose: str = "phase-step",
     neighbours: Sequence[TaskTree] = (),
+    own_source: bool | None = None,
 ) -> TaskTree:
-    """A 3-layer tree for the task, prompted with ``source``; ``neighbours`` are the other
-    procedures retrieved for it (they vouch for words of the source's subject: ``step_guard``)."""
-    task = parse_task(spec_or_task) if isinstance(spec_or_task, str) else spec_or_task
+    """A 3-layer tree for the parsed ``task``, prompted with ``source``; ``neighbours`` are the
+    other procedures retrieved for it (they vouch for words of the source's subject), and
+    ``own_source`` says whether ``source`` is the task's own KB procedure (``step_guard``)."""
     settings = settings or GenerationSettings()
     gspec = spec_for(task, source, settings, phases=phases)
     answer = decode_answer(
@@ -92,6 +95,7 @@ def generate_fragment(
         purpose=purpose,
         settings=settings,
         neighbours=neighbours,
+        own_source=own_source,
     )
     phases_out = answer.phases
     dropped = 0

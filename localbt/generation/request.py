@@ -15,11 +15,10 @@ from localbt.generation import grammar as gmod
 from localbt.generation.grammar import GrammarSpec
 from localbt.generation.neighbours import foreign_subject_words
 from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt, source_phases
-from localbt.generation.selection import same_task
 from localbt.generation.settings import GenerationSettings
 from localbt.generation.stepguard import StepGuard, affinity_judge
 from localbt.llm.base import Decoder
-from localbt.taskspec import TaskSpec
+from localbt.taskspec import TaskSpec, same_task
 from localbt.text import ARTICLES, drop_plural_s
 from localbt.tree import TaskTree
 
@@ -136,11 +135,13 @@ def step_guard(
     target: str,
     settings: GenerationSettings,
     neighbours: Sequence[TaskTree] = (),
+    *,
+    own_source: bool | None = None,
 ) -> StepGuard | None:
     """The decode-time guard the settings ask for, or None when every refusal is off. The
     ``neighbours`` (other procedures retrieved for the target) may vouch for words of the
     source's subject (``localbt.generation.neighbours``)."""
-    other_task = not same_task(source.task, target)
+    other_task = not (same_task(source.task, target) if own_source is None else own_source)
     copies = settings.refuse_source_copies and other_task
     off_target = settings.refuse_off_target and other_task
     foreign = (

@@ -18,13 +18,13 @@ the task works on is likely the source's. Ties go to the better-retrieved source
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from localbt.errors import UsageError
-from localbt.taskspec import parse_task
-from localbt.text import near_repeat_rate, step_similarity, step_words, subject_words, task_key
+from localbt.taskspec import TaskSpec
+from localbt.text import near_repeat_rate, step_similarity, step_words, subject_words
 from localbt.tree import TaskTree, phase_compliance, step_texts
 
 
@@ -88,9 +88,9 @@ def agreement(steps: Sequence[str], others: Sequence[Sequence[str]]) -> float:
     return sum(max(step_similarity(s, o) for o in pool) for s in steps) / len(steps)
 
 
-def target_word_share(steps: Sequence[str], task: str) -> float:
+def target_word_share(steps: Sequence[str], task: TaskSpec) -> float:
     """Share of the task's subject words that some step names (1.0 when it has none)."""
-    wanted = subject_words(parse_task(task).core)
+    wanted = subject_words(task.core)
     if not wanted:
         return 1.0
     named = frozenset().union(*(step_words(s) for s in steps)) if steps else frozenset()
@@ -100,7 +100,7 @@ def target_word_share(steps: Sequence[str], task: str) -> float:
 def score_candidate(
     tree: TaskTree,
     *,
-    task: str,
+    task: TaskSpec,
     rank: int = 0,
     others: Sequence[TaskTree] = (),
     phases: int | None = None,
@@ -135,25 +135,16 @@ def score_candidate(
     )
 
 
-def same_task(a: str, b: str) -> bool:
-    """Same task once normalized (case, articles, punctuation, options such as "in N phases"),
-    whichever way it is phrased ("Nightstand assembly" is "Assemble a nightstand": ``task_key``)."""
-
-    try:
-        return task_key(parse_task(a).core) == task_key(parse_task(b).core)
-    except UsageError:
-        return False
-
-
 def same_task_first(
-    sources: Sequence[tuple[TaskTree, Any]], task: str
+    sources: Sequence[tuple[TaskTree, Any]], own: Collection[str]
 ) -> list[tuple[TaskTree, Any]]:
-    """Only the retrieved source whose task *is* the target, when there is one.
+    """Only the retrieved source whose task *is* the target, when there is one; ``own`` are
+    the ids of the target's own KB entries (``KnowledgeBase.entries_of``).
 
     The knowledge base's own tree of the task is the answer best-of-k is looking for; decoding
     other candidates only risks choosing a worse tree (measured: docs/evaluation.md)."""
     for pair in sources:
-        if same_task(pair[0].task, task):
+        if pair[0].id in own:
             return [pair]
     return list(sources)
 
@@ -161,7 +152,7 @@ def same_task_first(
 def best_of(
     candidates: Sequence[Candidate],
     *,
-    task: str,
+    task: TaskSpec,
     phases: int | None = None,
     weights: Weights = DEFAULT_WEIGHTS,
 ) -> Ranked:

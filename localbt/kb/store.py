@@ -13,6 +13,7 @@ under the extra key ``"full_tree"`` (see ``localbt.kb.importer``).
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import re
@@ -24,6 +25,7 @@ from localbt.config import KB_ENV, default_kb_dir, in_installed_package
 from localbt.errors import KBError, LocalBTError, shown
 from localbt.files import atomic_write_text
 from localbt.formats import treejson
+from localbt.taskspec import TaskKey, TaskSpec, task_key_of
 from localbt.tree import SourceRef, TaskTree, is_three_layer, validate
 
 #: Entry ids are lowercase-hyphen slugs; the file is ``<id>.json``.
@@ -38,7 +40,10 @@ class KnowledgeBase:
     """The loaded KB: entries sorted by id, the file each came from, and a content hash.
 
     ``content_hash`` covers every entry file's bytes (in id order), so a persisted index can tell
-    whether it is stale.
+    whether it is stale. ``task_keys`` holds each entry's task key (None for a task text that is
+    no task line), computed once per loaded KB, so that "does the KB hold this task?" is a dict
+    look-up (``entries_of``) rather than a parse of every entry's task. Once, on the first
+    question rather than in ``load_kb``: a KB loaded only to be indexed never pays for it.
     """
 
     path: Path
@@ -46,6 +51,24 @@ class KnowledgeBase:
     files: dict[str, Path]
     content_hash: str
     _domains: tuple[str, ...] = field(default=(), repr=False)
+
+    @functools.cached_property
+    def task_keys(self) -> dict[str, TaskKey | None]:
+        """Entry id -> its task's key (``TaskSpec.key``), None where the task is no task line."""
+        return {entry_id: task_key_of(tree.task) for entry_id, tree in self.entries.items()}
+
+    @functools.cached_property
+    def _by_task(self) -> dict[TaskKey, tuple[str, ...]]:
+        by_task: dict[TaskKey, list[str]] = {}
+        for entry_id, key in self.task_keys.items():
+            if key is not None:
+                by_task.setdefault(key, []).append(entry_id)
+        return {key: tuple(ids) for key, ids in by_task.items()}
+
+    def entries_of(self, spec: TaskSpec) -> tuple[str, ...]:
+        """The ids of the entries whose task is ``spec``'s (any phrasing ``task_key`` folds),
+        in id order; empty when the KB does not hold the task."""
+        return self._by_task.get(spec.key, ())
 
     def get(self, entry_id: str) -> TaskTree:
         """The entry called ``entry_id``; ``KBError`` names the KB folder when it is unknown."""

@@ -14,8 +14,7 @@ from collections.abc import Iterable
 from importlib import resources
 
 from localbt.errors import UsageError
-from localbt.taskspec import parse_task
-from localbt.text import task_key
+from localbt.taskspec import TaskKey, task_key_of
 from localbt.tree import TaskTree
 
 EXTRA_FILE = "holdout_extra.tsv"
@@ -36,16 +35,6 @@ def evaluation_tasks() -> list[str]:
     return list(dict.fromkeys(tasks))
 
 
-def key_of(task: str) -> tuple[str, ...] | None:
-    """The task's ``task_key``, None for a text that does not read as a task."""
-    try:
-        return task_key(parse_task(task).core)
-    except UsageError:
-        return None
-    except Exception:  # noqa: BLE001 - a KB summary that is no task line is simply no match
-        return None
-
-
 def extra_exclusions() -> dict[str, str]:
     """KB id -> the evaluation task it is another phrasing of (``holdout_extra.tsv``)."""
     text = (resources.files("localbt.data") / EXTRA_FILE).read_text(encoding="utf-8")
@@ -64,14 +53,14 @@ def held_out_ids(entries: Iterable[TaskTree], tasks: Iterable[str] | None = None
     """KB id -> the evaluation task it is, for every entry a held-out adapter leaves out:
     same ``task_key`` as an evaluation task, or listed in ``holdout_extra.tsv``."""
     wanted = list(evaluation_tasks() if tasks is None else tasks)
-    by_key: dict[tuple[str, ...], str] = {}
+    by_key: dict[TaskKey, str] = {}
     for task in wanted:
-        key = key_of(task)
+        key = task_key_of(task)
         if key is not None:
             by_key.setdefault(key, task)
     out: dict[str, str] = {}
     for entry in entries:
-        key = key_of(entry.task)
+        key = task_key_of(entry.task)
         if key is not None and key in by_key and entry.id is not None:
             out[entry.id] = by_key[key]
     if tasks is None:

@@ -23,9 +23,8 @@ from dataclasses import asdict, dataclass
 from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
 from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
 from localbt.generation.request import target_text
-from localbt.generation.selection import same_task
 from localbt.generation.settings import GenerationSettings
-from localbt.taskspec import TaskSpec, parse_task
+from localbt.taskspec import TaskSpec, parse_task, task_key_of
 from localbt.tree import TaskTree
 
 _DROP_RE = re.compile(r"[^A-Za-z0-9, ]")
@@ -111,6 +110,7 @@ def build_pairs(
     skipped there, as the pipeline's holdout skips them."""
     settings = settings or GenerationSettings()
     by_id = {e.id: e for e in entries if e.id is not None}
+    keys = {entry_id: task_key_of(e.task) for entry_id, e in by_id.items()}  # once per entry
     pairs: list[TrainingPair] = []
     unreadable: list[str] = []
     inexpressible: list[str] = []
@@ -130,7 +130,7 @@ def build_pairs(
         for i in ranked.get(entry.id, ()):
             if len(sources) == sources_per_entry:
                 break
-            if i in by_id and i not in held_out and not same_task(by_id[i].task, spec.text):
+            if i in by_id and i not in held_out and keys[i] != spec.key:
                 sources.append(by_id[i])
         for rank, source in enumerate(sources):
             assert source.id is not None
