@@ -73,9 +73,11 @@ def imported_modules(path: Path, here: str) -> set[str]:
                 module = ".".join([*base, *([node.module] if node.module else [])])
             else:
                 module = node.module or ""
-            found.add(module)
-            if module == "localbt":  # ``from localbt import pipeline`` names a part
-                found.update(f"localbt.{alias.name}" for alias in node.names)
+            if module == "localbt":  # ``from localbt import pipeline`` names a part, else
+                parts = package_parts()  # a name of the package's own ``__init__``
+                found.update(f"localbt.{a.name}" if a.name in parts else module for a in node.names)
+            else:
+                found.add(module)
     return {m for m in found if m == "localbt" or m.startswith("localbt.")}
 
 
@@ -86,7 +88,7 @@ def import_edges() -> dict[tuple[str, str], list[str]]:
         here = module_name(path)
         for target in sorted(imported_modules(path, here)):
             a, b = part_of(here), part_of(target)
-            if a != b and not (b == "localbt" and target == "localbt"):
+            if a != b:
                 edges.setdefault((a, b), []).append(f"{here} imports {target}")
     return edges
 
@@ -161,6 +163,7 @@ def test_imports_are_read_at_every_depth(tmp_path: Path) -> None:
         "import os\nfrom localbt.text import slug\n"
         "def f():\n    from localbt.kb import retrieve\n    import localbt.tree\n"
         "if True:\n    from localbt import pipeline\n"
+        "try:\n    from localbt import __version__\nexcept ImportError:\n    pass\n"
         "class C:\n    def g(self):\n        from .sibling import x\n"
     )
     found = imported_modules(module, "localbt.generation.m")
