@@ -36,6 +36,7 @@ from localbt.batch.shard import Shard, select, shard_of
 from localbt.generation.fragment import generate_fragment
 from localbt.kb.store import load_kb
 from localbt.llm.fake import FakeDecoder
+from localbt.taskspec import parse_task
 from localbt.tree import TaskTree
 
 SHARDS = 8
@@ -63,7 +64,7 @@ class ScriptedPipeline:
 
     def generate(self, task: str, **options: Any) -> _Result:
         first = len(self.decoder.calls)
-        tree = generate_fragment(task, self.source, self.decoder, score=0.5)
+        tree = generate_fragment(parse_task(task), self.source, self.decoder, score=0.5)
         return _Result(tree, list(self.decoder.calls[first:]))
 
     def forget_calls(self) -> None:

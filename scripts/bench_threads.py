@@ -36,7 +36,8 @@ TASKS = [
 
 
 def _child(threads: int, tasks: int) -> dict[str, object]:
-    from localbt.generation.fragment import decode_answer, spec_for
+    from localbt.generation.fragment import decode_answer
+    from localbt.generation.request import spec_for
     from localbt.kb.store import load_kb
     from localbt.llm.llama_internals import LlamaInternals
     from localbt.llm.presets import load_decoder

@@ -23,8 +23,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from localbt.generation.fragment import GenerationSettings, target_text
 from localbt.generation.prompts import phase_step_prompt
+from localbt.generation.request import target_text
+from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.llm import presets
 from localbt.taskspec import parse_task

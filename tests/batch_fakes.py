@@ -20,6 +20,7 @@ from paper_trees import WHEEL
 from localbt.errors import DecodeError
 from localbt.generation.fragment import generate_fragment
 from localbt.llm.fake import FakeDecoder
+from localbt.taskspec import parse_task
 from localbt.tree import TaskTree
 
 SLOW_SECONDS = 0.5
@@ -64,7 +65,9 @@ class FakePipeline:
         if "SLOW" in task:  # finishes after the jobs behind it
             time.sleep(SLOW_SECONDS)
         first = len(self.decoder.calls)
-        tree = generate_fragment(task, WHEEL, self.decoder, phases=options.get("phases"), score=0.5)
+        tree = generate_fragment(
+            parse_task(task), WHEEL, self.decoder, phases=options.get("phases"), score=0.5
+        )
         return Result(tree, list(self.decoder.calls[first:]))
 
     def describe(self) -> dict[str, Any]:

@@ -13,14 +13,11 @@ import re
 import pytest
 from paper_trees import WHEEL
 
-from localbt.generation.fragment import (
-    GenerationSettings,
-    decode_answer,
-    generate_fragment,
-    read_answer,
-    spec_for,
-)
+from localbt.generation.answer import read_answer
+from localbt.generation.fragment import decode_answer, generate_fragment
 from localbt.generation.grammar import GrammarSpec, build_gbnf
+from localbt.generation.request import spec_for
+from localbt.generation.settings import GenerationSettings
 from localbt.taskspec import parse_task
 from localbt.tree import phases_of, validate
 
@@ -126,8 +123,8 @@ def test_each_shape_decodes_for_real(packaged_decoder, spec: GrammarSpec) -> Non
 
 def test_full_generation_valid_and_deterministic(packaged_decoder) -> None:  # type: ignore[no-untyped-def]
     settings = GenerationSettings(max_step_words=8)
-    a = generate_fragment("Desktop assembly", WHEEL, packaged_decoder, settings=settings)
-    b = generate_fragment("Desktop assembly", WHEEL, packaged_decoder, settings=settings)
+    a = generate_fragment(parse_task("Desktop assembly"), WHEEL, packaged_decoder, settings=settings)
+    b = generate_fragment(parse_task("Desktop assembly"), WHEEL, packaged_decoder, settings=settings)
     validate(a.root)
     assert 2 <= len(phases_of(a.root)) <= 4
     assert a == b
