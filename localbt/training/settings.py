@@ -7,8 +7,9 @@ from typing import Any
 
 from localbt.errors import UsageError
 
-#: The projections LoRA adapts, by their transformers names (Gemma 3; Llama-like models too).
+#: The number formats training computes in (``TrainSettings.precision``).
 PRECISIONS = ("bfloat16", "float32")
+#: The projections LoRA adapts, by their transformers names (Gemma 3; Llama-like models too).
 DEFAULT_MODULES = ("q_proj", "k_proj", "v_proj", "o_proj", "gate_proj", "up_proj", "down_proj")
 
 
@@ -41,9 +42,9 @@ class TrainSettings:
     seed: int = 0
     threads: int = 2
     #: The matrix products' number format: "bfloat16" (autocast; the LoRA weights and the
-    #: optimizer stay float32) trains about 2x faster than "float32" on CPUs with bf16
-    #: instructions (measured in docs/benchmarks.md); the answer log-probabilities differ by
-    #: under 0.01 nats per token.
+    #: optimizer stay float32) trains about 1.8x faster than "float32" on CPUs with bf16
+    #: instructions (scripts/bench_train.py, docs/training.md); the two's losses at the first
+    #: step differ by under 0.01 nats per token.
     precision: str = "bfloat16"
     #: Optimizer steps between two checkpoints.
     checkpoint_every: int = 10
