@@ -23,14 +23,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from localbt.generation.prompts import phase_step_prompt
-from localbt.generation.request import target_text
-from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.llm import presets
-from localbt.taskspec import parse_task
-from localbt.training.base import LlamaTokenizer, TokenizedPair, load_trainable
-from localbt.training.pairs import grammar_answer
+from localbt.training.base import LlamaTokenizer, TokenizedPair, load_trainable, with_lora
+from localbt.training.pairs import training_pair
 from localbt.training.settings import TrainSettings
 from localbt.training.trainer import answer_loss
 
@@ -39,35 +35,16 @@ def kb_pairs(ids: list[tuple[str, str]], gguf: Path) -> list[TokenizedPair]:
     """(target, source) KB ids -> the tokenized pairs training would make of them."""
     kb = load_kb()
     tokenizer = LlamaTokenizer(gguf)
-    out = []
-    for target_id, source_id in ids:
-        target, source = kb.get(target_id), kb.get(source_id)
-        prompt = phase_step_prompt(source, target_text(parse_task(target.task), None))
-        answer = grammar_answer(target, GenerationSettings())
-        if answer is not None:
-            out.append(tokenizer.pair(prompt, answer))
+    found = [training_pair(kb.get(target), kb.get(source)) for target, source in ids]
+    out = [tokenizer.pair(p.prompt, p.answer) for p in found if p is not None]
     tokenizer.close()
     return out
 
 
 def trainable(gguf: Path, settings: TrainSettings) -> tuple[Any, Any]:
     import torch
-    from peft import LoraConfig, get_peft_model
 
-    causal = load_trainable(gguf, threads=settings.threads)
-    n = int(causal.config.num_hidden_layers)
-    first = 0 if settings.layers is None else n - settings.layers
-    net = get_peft_model(
-        causal,
-        LoraConfig(
-            r=settings.rank,
-            lora_alpha=settings.alpha,
-            lora_dropout=0.0,
-            target_modules=list(settings.modules),
-            layers_to_transform=list(range(first, n)),
-            bias="none",
-        ),
-    )
+    net, _ = with_lora(load_trainable(gguf, threads=settings.threads), settings)
     params = [p for p in net.parameters() if p.requires_grad]
     return net, torch.optim.AdamW(params, lr=settings.learning_rate)
 

@@ -147,3 +147,12 @@ def test_the_shipped_adapter_never_saw_an_evaluation_task() -> None:
     assert manifest["adapter"]["sha256"] == preset.adapter_sha256
     trained = {i for pair in manifest["pairs"]["trained_on"] for i in pair}
     assert trained and not trained & set(held)
+
+
+def test_settings_read_back_from_an_adapters_metadata() -> None:
+    """``from_dict`` undoes ``as_dict`` (the adapter check rebuilds its LoRA from the metadata),
+    and metadata written before a setting existed reads with that setting's default."""
+    s = TrainSettings(rank=4, layers=2, modules=("q_proj", "v_proj"), precision="float32")
+    assert TrainSettings.from_dict(s.as_dict()) == s
+    older = {k: v for k, v in s.as_dict().items() if k != "precision"}
+    assert TrainSettings.from_dict(older).precision == TrainSettings().precision

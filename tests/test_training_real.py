@@ -17,7 +17,7 @@ import pytest
 from localbt.errors import ModelError
 from localbt.generation.fragment import decode_answer
 from localbt.generation.prompts import source_phases
-from localbt.generation.request import spec_for, target_text
+from localbt.generation.request import spec_for
 from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.llm import presets
@@ -93,9 +93,8 @@ def test_llama_computes_what_was_trained(trained, tiny_kb: Path) -> None:  # typ
     probability as transformers with the trained LoRA (measured 2026-12-24 on the shipped
     adapter: -1.398 and -1.398 nats per token; base alone -1.673 and -1.676), and far more than
     the base model alone: the adapter file's tensor names, shapes and scale are right."""
-    from localbt.generation.prompts import phase_step_prompt
     from localbt.training.base import LlamaTokenizer, load_trainable
-    from localbt.training.pairs import grammar_answer
+    from localbt.training.pairs import training_pair
     from localbt.training.verify import (
         llama_answer_logprob,
         load_adapter_into,
@@ -104,9 +103,10 @@ def test_llama_computes_what_was_trained(trained, tiny_kb: Path) -> None:  # typ
 
     target, source, _ = _trained_pair(trained, tiny_kb)
     base = presets.resolve("gemma-3-270m")
-    prompt = phase_step_prompt(source, target_text(parse_task(target.task), None))
+    text = training_pair(target, source)
+    assert text is not None
     tokenizer = LlamaTokenizer(base.path)
-    pair = tokenizer.pair(prompt, grammar_answer(target, GenerationSettings()))
+    pair = tokenizer.pair(text.prompt, text.answer)
     tokenizer.close()
     tuned = llama_answer_logprob(base.path, trained.adapter, pair)
     plain = llama_answer_logprob(base.path, None, pair)

@@ -84,3 +84,22 @@ def load_trainable(gguf: Path, *, threads: int) -> Any:
         _BASES.clear()  # one base at a time: each is about 1 GB of float32 weights
         _BASES[key] = model
     return copy.deepcopy(_BASES[key])
+
+
+def with_lora(causal: Any, settings: Any) -> tuple[Any, int]:
+    """``causal`` with LoRA of ``settings`` (a ``TrainSettings``) injected into its top
+    ``settings.layers`` decoder layers (all when None), and the first adapted layer's index.
+    Training, the adapter check and the benchmark all adapt the model through here."""
+    from peft import LoraConfig, get_peft_model
+
+    n_layers = int(causal.config.num_hidden_layers)
+    first = 0 if settings.layers is None else max(0, n_layers - settings.layers)
+    config = LoraConfig(
+        r=settings.rank,
+        lora_alpha=settings.alpha,
+        lora_dropout=0.0,
+        target_modules=list(settings.modules),
+        layers_to_transform=list(range(first, n_layers)),
+        bias="none",
+    )
+    return get_peft_model(causal, config), first

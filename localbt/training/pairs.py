@@ -97,6 +97,23 @@ def _spec(task: str) -> TaskSpec | None:
         return None
 
 
+def _prompt(spec: TaskSpec, source: TaskTree) -> str:
+    """The Phase-Step prompt the pipeline sends for ``spec`` adapted from ``source``."""
+    return phase_step_prompt(source, target_text(spec, None))
+
+
+def training_pair(
+    target: TaskTree, source: TaskTree, settings: GenerationSettings | None = None
+) -> TrainingPair | None:
+    """The pair ``build_pairs`` makes of ``target`` with ``source`` as its first neighbour, or
+    None when the target's task is no task line or a step cannot be written."""
+    spec = _spec(target.task)
+    answer = grammar_answer(target, settings or GenerationSettings())
+    if spec is None or answer is None or target.id is None or source.id is None:
+        return None
+    return TrainingPair(target.id, source.id, 0, _prompt(spec, source), answer)
+
+
 def build_pairs(
     entries: Sequence[TaskTree],
     ranked: dict[str, Sequence[str]],
@@ -134,8 +151,7 @@ def build_pairs(
                 sources.append(by_id[i])
         for rank, source in enumerate(sources):
             assert source.id is not None
-            prompt = phase_step_prompt(source, target_text(spec, None))
-            pairs.append(TrainingPair(entry.id, source.id, rank, prompt, answer))
+            pairs.append(TrainingPair(entry.id, source.id, rank, _prompt(spec, source), answer))
     return PairSet(tuple(pairs), dict(held_out), tuple(unreadable), tuple(inexpressible))
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 from localbt.errors import UsageError
@@ -75,6 +75,15 @@ class TrainSettings:
             )
         if not self.modules:
             raise UsageError("training setting modules is empty")
+
+    @classmethod
+    def from_dict(cls, values: dict[str, Any]) -> TrainSettings:
+        """The settings ``as_dict`` wrote (an adapter's metadata, a run's manifest)."""
+        known = {f.name for f in fields(cls)}
+        kept = {k: v for k, v in values.items() if k in known}
+        if "modules" in kept:
+            kept["modules"] = tuple(kept["modules"])
+        return cls(**kept)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready, in a fixed key order (it is hashed into the run's identity)."""

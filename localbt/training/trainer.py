@@ -196,25 +196,14 @@ def train(
         f"{len(order)} pair passes in {steps_total} optimizer steps; work folder {work}",
     )
 
-    from peft import LoraConfig, get_peft_model
-
-    from localbt.training.base import load_trainable
+    from localbt.training.base import load_trainable, with_lora
 
     torch.manual_seed(settings.seed)
     torch.use_deterministic_algorithms(True)
     began = time.monotonic()
     causal = load_trainable(base.path, threads=settings.threads)
+    net, first = with_lora(causal, settings)
     n_layers = int(causal.config.num_hidden_layers)
-    first = 0 if settings.layers is None else max(0, n_layers - settings.layers)
-    lora_config = LoraConfig(
-        r=settings.rank,
-        lora_alpha=settings.alpha,
-        lora_dropout=0.0,
-        target_modules=list(settings.modules),
-        layers_to_transform=list(range(first, n_layers)),
-        bias="none",
-    )
-    net = get_peft_model(causal, lora_config)
     _say(progress, f"base model {base.name} read for training ({time.monotonic() - began:.0f} s)")
     params = [p for p in net.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(params, lr=settings.learning_rate, weight_decay=0.0)

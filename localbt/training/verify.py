@@ -14,7 +14,8 @@ from typing import Any
 
 from localbt.llm.adapter_file import read_metadata
 from localbt.training.adapter import TENSOR_NAMES
-from localbt.training.base import TokenizedPair
+from localbt.training.base import TokenizedPair, with_lora
+from localbt.training.settings import TrainSettings
 
 
 def llama_answer_logprob(gguf: Path, adapter: Path | None, pair: TokenizedPair) -> float:
@@ -52,23 +53,8 @@ def load_adapter_into(causal: Any, adapter: Path) -> Any:
     import gguf
     import numpy as np
     import torch
-    from peft import LoraConfig, get_peft_model
 
-    meta = read_metadata(adapter)
-    settings = meta["settings"]
-    n_layers = int(causal.config.num_hidden_layers)
-    first = 0 if settings["layers"] is None else n_layers - int(settings["layers"])
-    net = get_peft_model(
-        causal,
-        LoraConfig(
-            r=int(settings["rank"]),
-            lora_alpha=float(meta["alpha"]),
-            lora_dropout=0.0,
-            target_modules=list(settings["modules"]),
-            layers_to_transform=list(range(first, n_layers)),
-            bias="none",
-        ),
-    )
+    net, _ = with_lora(causal, TrainSettings.from_dict(read_metadata(adapter)["settings"]))
     module_of = {v: k for k, v in TENSOR_NAMES.items()}
     named = dict(net.named_parameters())
     for tensor in gguf.GGUFReader(str(adapter)).tensors:
