@@ -43,8 +43,11 @@ DEFAULT_EXPAND = "verbs"
 #: Sub-steps of one expanded step. The packaged models fill whatever room the grammar gives
 #: them, mostly with repeats; a pick-and-place decomposition needs two to four.
 EXPANSION_STEPS = (2, 4)
-#: How many retrieved sources are tried per task (best-of-k; docs/evaluation.md).
-DEFAULT_BEST_OF = 3
+#: How many retrieved sources are tried per task (best-of-k; docs/evaluation.md). One: with the
+#: learned source ranker, adapting its first source covers more of a held-out task than the
+#: best of three chosen by ``localbt.generation.selection`` (35 dev tasks 0.573 against 0.523),
+#: in a third of the time (docs/retrieval.md, "Source choice").
+DEFAULT_BEST_OF = 1
 #: Best-of-k decodes only the sources retrieved within this cosine margin of the first one: a
 #: source far below it is a different task, whose adaptation the small model invents.
 SOURCE_MARGIN = 0.15
@@ -53,6 +56,12 @@ SCORE_DIGITS = 4
 #: With ``holdout``, retrieval looks this many entries deeper, so that leaving out the task's own
 #: tree (and any copy of it under another id) still leaves ``best_of`` sources.
 HOLDOUT_MARGIN = 8
+
+#: How retrieved sources are put in order: "learned" re-orders retrieval's first candidates by
+#: what their procedures cover (``localbt.generation.source_ranker``), "retrieval" keeps the
+#: hybrid similarity's order (docs/retrieval.md, "Source choice").
+SOURCE_RANKINGS = ("learned", "retrieval")
+DEFAULT_SOURCE_RANKING = "learned"
 
 #: Receives progress as one line at a time (``localbt generate`` prints them on stderr).
 ProgressHook = Callable[[str], None]
@@ -91,6 +100,23 @@ def close_sources(
     return [pair for pair in sources if pair[1] is not None and pair[1] >= best - margin]
 
 
+def ranked_sources(
+    retriever: Any,
+    spec: TaskSpec,
+    found: list[tuple[TaskTree, float | None]],
+    ranker: Any = None,
+) -> list[tuple[TaskTree, float | None]]:
+    """``found`` (retrieval's order, best first) with its first ``source_ranker.DEPTH``
+    re-ordered by ``ranker`` (default: the shipped one); the scores stay retrieval's."""
+    from localbt.generation.source_ranker import DEPTH, Candidate, shipped_ranker
+
+    head = found[:DEPTH]
+    views = retriever.view_scores(spec.core, [t.id for t, _ in head])
+    candidates = [Candidate(t, s or 0.0, v) for (t, s), v in zip(head, views)]
+    order = (ranker or shipped_ranker()).order(spec, candidates)
+    return [head[i] for i in order] + found[DEPTH:]
+
+
 def _call_reporter(progress: ProgressHook, first: int) -> Callable[[CallRecord], None]:
     """A decoder hook that numbers the calls from this pipeline on and reports each one."""
     count = first
@@ -127,10 +153,24 @@ class Pipeline:
         expand: str = DEFAULT_EXPAND,
         holdout: bool = False,
         reuse_same_task: bool = True,
+        source_ranking: str = DEFAULT_SOURCE_RANKING,
+        ranker: str | os.PathLike[str] | None = None,
         progress: ProgressHook | None = None,
     ) -> None:
         if best_of < 1:
             raise UsageError(f"best-of must be at least 1, got {best_of}")
+        if source_ranking not in SOURCE_RANKINGS:
+            raise UsageError(
+                f"source ranking {source_ranking!r}: expected one of {', '.join(SOURCE_RANKINGS)}"
+            )
+        self.ranker_file = Path(ranker) if ranker is not None else None
+        self._ranker: Any = None
+        if self.ranker_file is not None:
+            if source_ranking != "learned":
+                raise UsageError("a ranker file is used only with source ranking 'learned'")
+            from localbt.generation.source_ranker import load_ranker
+
+            self._ranker = load_ranker(self.ranker_file)  # a bad file fails before the model loads
         if decoder is None:
             began = time.monotonic()
             decoder = presets.load_decoder(model, threads=threads)
@@ -147,6 +187,7 @@ class Pipeline:
         self.expand = expand
         self.holdout = holdout
         self.reuse_same_task = reuse_same_task
+        self.source_ranking = source_ranking
         self._kb_cache: Any = None
 
     # -- parts, loaded on first use -------------------------------------------------------
@@ -194,6 +235,16 @@ class Pipeline:
             described["holdout"] = True
         if not self.reuse_same_task:
             described["reuse_same_task"] = False
+        if self.source_ranking == "learned":
+            from localbt.generation.source_ranker import SHIPPED_FILE, shipped_ranker_sha256
+
+            described["source_ranking"] = (
+                {"file": SHIPPED_FILE, "sha256": shipped_ranker_sha256()}
+                if self.ranker_file is None
+                else {"file": self.ranker_file.name, "sha256": presets.file_sha256(self.ranker_file)}
+            )
+        else:
+            described["source_ranking"] = self.source_ranking
         return described
 
     # -- the method ------------------------------------------------------------------------
@@ -303,8 +354,23 @@ class Pipeline:
             trees = "tree" if len(sources) == 1 else "trees"
             self._progress(f"retrieved {len(sources)} source {trees} ({time.monotonic() - began:.1f} s)")
         if not self.holdout:
-            sources = same_task_first(sources, own)
+            # The task's own procedure anywhere in the retrieved list is the answer (best-of 1
+            # must not lose an own entry that retrieval ranked second).
+            mine = same_task_first(found, own)
+            if len(mine) == 1 and mine[0][0].id in own:
+                return mine, neighbours
+        if self.source_ranking == "learned":
+            # No procedure of the task itself: the learned ranker picks which of retrieval's
+            # first candidates to adapt; the similarity margin is retrieval's judgement, so it
+            # does not apply to the ranker's choice (measured: docs/retrieval.md).
+            return self._ranked(spec, found)[: self.best_of], neighbours
         return close_sources(sources), neighbours
+
+    def _ranked(
+        self, spec: TaskSpec, found: list[tuple[TaskTree, float | None]]
+    ) -> list[tuple[TaskTree, float | None]]:
+        """``found`` re-ordered by this pipeline's source ranker."""
+        return ranked_sources(self._retriever(), spec, found, self._ranker)
 
     def _best_fragment(
         self, spec: TaskSpec, source: str | None, phases: int | None

@@ -3,7 +3,8 @@
 
 For every reference task of a concepts file, the task's own entry left out (as ``localbt eval
 --holdout`` does), this copies retrieval's top procedures verbatim and measures their concept
-coverage: retrieval's first, and the best of the first k chosen with the answer key (an
+coverage: retrieval's first (or, ``--ranking learned``, the learned source ranker's first, as
+the pipeline adapts it), and the best of the first k chosen with the answer key (an
 oracle no program has). A generated tree adapts one retrieved procedure; a small model adds
 little the source does not say, so these figures bound what source choice and adaptation can
 reach with this knowledge base, without running a model (seconds, not minutes).
@@ -22,25 +23,28 @@ import sys
 
 from localbt.errors import LocalBTError
 from localbt.evaluation.concepts import ConceptTask, coverage, read_concepts
+from localbt.generation.source_ranker import DEPTH
 from localbt.kb.retrieve import get_retriever
-from localbt.taskspec import retrieval_text, same_task
+from localbt.pipeline import ranked_sources
+from localbt.taskspec import parse_task, same_task
 
 #: Retrieval looks this much deeper than the largest k, so that held-out entries leave enough.
 SLACK = 8
 
 
 def neighbour_coverages(
-    task: ConceptTask, depth: int, kb_dir: str | None
+    task: ConceptTask, depth: int, kb_dir: str | None, ranking: str = "retrieval"
 ) -> list[tuple[str, float]]:
-    """(KB task, coverage of its procedure) for the ``depth`` best-retrieved other entries."""
+    """(KB task, coverage of its procedure) for the ``depth`` best other entries, in
+    retrieval's order or (``ranking="learned"``) in the pipeline's learned order."""
     retriever = get_retriever(kb_dir)
-    hits = retriever.search(retrieval_text(task.task), depth + SLACK, normalize=False)
-    rows = []
-    for entry_id, _ in hits:
-        tree = retriever.kb.get(entry_id)
-        if not same_task(tree.task, task.task):
-            rows.append((tree.task, coverage(tree, task.concepts)))
-    return rows[:depth]
+    spec = parse_task(task.task)
+    hits = retriever.search(spec.core, max(depth, DEPTH) + SLACK, normalize=False)
+    found = [(retriever.kb.get(i), s) for i, s in hits]
+    found = [(t, s) for t, s in found if not same_task(t.task, task.task)]
+    if ranking == "learned":
+        found = ranked_sources(retriever, spec, found)
+    return [(t.task, coverage(t, task.concepts)) for t, _ in found[:depth]]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,6 +54,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--k", type=int, nargs="+", default=[3, 10, 30], help="oracle depths")
     ap.add_argument("--first", type=int, default=35, help="also report the first N tasks (dev)")
     ap.add_argument("--per-task", action="store_true", help="one line per task")
+    ap.add_argument(
+        "--ranking",
+        choices=("retrieval", "learned"),
+        default="retrieval",
+        help="order of the candidates: retrieval's, or the learned source ranker's",
+    )
     args = ap.parse_args(argv)
     if min(args.k) < 1:
         print("content_ceiling: --k must be at least 1", file=sys.stderr)
@@ -57,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         tasks = read_concepts(args.concepts)
         depth = max(args.k)
-        table = [neighbour_coverages(t, depth, args.kb) for t in tasks]
+        table = [neighbour_coverages(t, depth, args.kb, args.ranking) for t in tasks]
     except LocalBTError as exc:
         print(f"content_ceiling: {exc}", file=sys.stderr)
         return 1
@@ -70,10 +80,18 @@ def main(argv: list[str] | None = None) -> int:
                 f"best of {depth} {best[1]:.2f} ({best[0][:30]})"
             )
     groups = [(f"first {args.first}", table[: args.first]), (f"all {len(table)}", table)]
-    print("| verbatim procedure, own entry held out | " + " | ".join(g for g, _ in groups) + " |")
+    print(
+        f"| verbatim procedure, own entry held out ({args.ranking} order) | "
+        + " | ".join(g for g, _ in groups)
+        + " |"
+    )
     print("|---|" + "---:|" * len(groups))
     print(
-        "| retrieval's first | "
+        (
+            "| retrieval's first | "
+            if args.ranking == "retrieval"
+            else "| the learned ranker's first | "
+        )
         + " | ".join(
             f"{statistics.mean(r[0][1] if r else 0.0 for r in rows):.3f}" for _, rows in groups
         )

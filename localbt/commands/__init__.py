@@ -60,6 +60,11 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
         "train",
         "Train a LoRA adapter of the model on the knowledge base's own procedures.",
     ),
+    "train-ranker": (
+        "localbt.commands.train",
+        "train_ranker_cmd",
+        "Learn which retrieved procedure to adapt from the knowledge base's own entries.",
+    ),
     "eval": (
         "localbt.commands.evaluate",
         "eval_cmd",

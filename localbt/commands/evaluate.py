@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from localbt.commands.options import source_ranking_option
 from localbt.evaluation.concepts import concept_targets, read_concepts
 from localbt.evaluation.report import markdown, write_outputs
 from localbt.evaluation.results import TreeResult
@@ -39,6 +40,7 @@ from localbt.llm import presets
               "(default: the shipped set); without --tasks its tasks are the targets.")
 @click.option("--holdout", is_flag=True,
               help="auto/auto-kN never pick a KB entry whose task is the target itself.")
+@source_ranking_option
 @click.option("--threads", type=click.IntRange(min=1), default=None, help="Decoder threads.")
 @click.option("--quiet", is_flag=True, help="No progress lines on stderr.")
 def eval_cmd(
@@ -52,6 +54,7 @@ def eval_cmd(
     settings: tuple[str, ...],
     concepts_file: Path | None,
     holdout: bool,
+    source_ranking: str,
     threads: int | None,
     quiet: bool,
 ) -> None:
@@ -69,6 +72,7 @@ def eval_cmd(
     prompt_names = parse_prompts(prompts)
     names = [m.strip() for m in models.split(",") if m.strip()] if models else [None]
     ctx = Context(settings=settings_from_pairs(settings), holdout=holdout,
+                  source_ranking=source_ranking,
                   concepts={ref.task.lower(): ref.concepts for ref in references})
     decoders = [presets.load_decoder(name, threads=threads) for name in names]
 

@@ -13,6 +13,7 @@ from localbt.commands.options import (
     generation_options,
     kb_option,
     quiet_option,
+    source_ranking_option,
     stderr_progress,
     threads_option,
 )
@@ -44,6 +45,9 @@ def _show_call(i: int, call) -> None:  # type: ignore[no-untyped-def]
 @click.argument("task")
 @generation_options
 @best_of_option
+@source_ranking_option
+@click.option("--ranker", "ranker", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="A source ranker file of `localbt train-ranker` (default: the shipped one).")
 @click.option("--format", "fmt", type=click.Choice(FORMATS), default="ascii", show_default=True)
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also write tree.json, tree.xml, tree.txt and calls.jsonl into this folder.")
@@ -56,6 +60,8 @@ def generate(
     model: str | None,
     job_options: dict[str, Any],
     best_of: int | None,
+    source_ranking: str,
+    ranker: Path | None,
     fmt: str,
     out_dir: Path | None,
     verbose: bool,
@@ -68,6 +74,7 @@ def generate(
     spec = parse_task(task)  # refuse a bad task before loading a model
     pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads,
                         best_of=best_of or DEFAULT_BEST_OF,
+                        source_ranking=source_ranking, ranker=ranker,
                         progress=None if quiet else stderr_progress)
     first = len(pipeline.decoder.calls)
     try:

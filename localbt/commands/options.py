@@ -17,7 +17,12 @@ import click
 from localbt.config import DEFAULT_THREADS, DEFAULT_VERBS, KB_ENV, THREADS_ENV
 from localbt.construction.expansion import STRATEGIES
 from localbt.generation.grammar import MAX_PHASES
-from localbt.pipeline import DEFAULT_BEST_OF, DEFAULT_EXPAND
+from localbt.pipeline import (
+    DEFAULT_BEST_OF,
+    DEFAULT_EXPAND,
+    DEFAULT_SOURCE_RANKING,
+    SOURCE_RANKINGS,
+)
 
 Command = TypeVar("Command", bound=Callable[..., object])
 
@@ -79,6 +84,13 @@ def generation_options(command: Command) -> Command:
 best_of_option = click.option(
     "--best-of", "best_of", type=click.IntRange(1, MAX_BEST_OF), default=None,
     help=f"Try this many retrieved sources and keep the best answer (default: {DEFAULT_BEST_OF}).",
+)
+
+source_ranking_option = click.option(
+    "--source-ranking", "source_ranking", type=click.Choice(SOURCE_RANKINGS),
+    default=DEFAULT_SOURCE_RANKING, show_default=True,
+    help="How retrieved sources are ordered for a task the KB lacks: 'learned' (the ranker "
+    "trained on the KB's own entries) or 'retrieval' (similarity of the task lines alone).",
 )
 
 kb_option = click.option(

@@ -108,3 +108,42 @@ def train(
         progress=None if quiet else stderr_progress,
     )
     click.echo(f"{result.adapter}\t{result.manifest['adapter']['sha256']}")
+
+
+@click.command("train-ranker")
+@click.option(
+    "--out",
+    "out",
+    type=click.Path(dir_okay=False, path_type=Path),
+    required=True,
+    help="The ranker file to write (JSON); `localbt generate --ranker FILE` uses it.",
+)
+@kb_option
+@click.option(
+    "--all-entries",
+    is_flag=True,
+    help="Learn from every entry, evaluation tasks included (default: they are left out, "
+    "so that `localbt eval --holdout` measures tasks the ranker never saw).",
+)
+@quiet_option
+def train_ranker_cmd(out: Path, kb_dir: Path | None, all_entries: bool, quiet: bool) -> None:
+    """Learn which retrieved procedure to adapt from the knowledge base's own entries.
+
+    Each entry is a target and retrieval's first candidates for its task (its own task left out)
+    are ranked by how many of the entry's step words their steps hold. Writes OUT and prints
+    the cross-validated mean of that measure for retrieval's first and for the ranker's first.
+    """
+    force_offline()
+    from localbt.files import atomic_write_text
+    from localbt.training.ranker import train_ranker
+
+    if not quiet:
+        stderr_progress("embedding every entry's task and ranking its candidates (about a minute)")
+    ranker = train_ranker(kb_dir, all_entries=all_entries)
+    atomic_write_text(out, ranker.to_json())
+    figures = ranker.about["cross_validated"]
+    click.echo(
+        f"{out}\t{ranker.about['examples']} targets\t"
+        f"step words covered: retrieval's first {figures['retrieval_first']:.3f}, "
+        f"ranker's first {figures['ranker_first']:.3f}, best candidate {figures['best_candidate']:.3f}"
+    )

@@ -42,7 +42,7 @@ from localbt.evaluation.report import summarize
 from localbt.evaluation.results import EvalReport, TreeResult
 from localbt.evaluation.tasks import FIXED_SOURCES, EvalTask, best_of_for
 from localbt.generation.prompts import ps_none_prompt
-from localbt.pipeline import FragmentResult, Pipeline
+from localbt.pipeline import DEFAULT_SOURCE_RANKING, FragmentResult, Pipeline
 from localbt.taskspec import parse_task, task_key_of
 from localbt.text import near_repeat_rate
 from localbt.tree import Node, TaskTree, phase_compliance, step_texts
@@ -66,6 +66,8 @@ class Context:
     #: Reference concepts by lowercase task (``localbt.evaluation.concepts``): coverage is
     #: measured for the targets listed there.
     concepts: dict[str, tuple[Concept, ...]] = field(default_factory=dict)
+    #: How the pipeline orders retrieved sources (``Pipeline(source_ranking=...)``).
+    source_ranking: str = DEFAULT_SOURCE_RANKING
     _pipelines: dict[tuple[int, int], Pipeline] = field(default_factory=dict)
 
     def pipeline(self, decoder: Any, best_of: int) -> Pipeline:
@@ -74,7 +76,8 @@ class Context:
         pipe = self._pipelines.get(key)
         if pipe is None or pipe.decoder is not decoder:
             pipe = Pipeline(kb_dir=self.kb_dir, settings=self.settings, decoder=decoder,
-                            best_of=best_of, holdout=self.holdout)
+                            best_of=best_of, holdout=self.holdout,
+                            source_ranking=self.source_ranking)
             self._pipelines[key] = pipe
         return pipe
 

@@ -9,6 +9,7 @@ by id so the same query always gives the same ranking.
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections.abc import Sequence
 from pathlib import Path
@@ -146,6 +147,37 @@ class Retriever:
                 raise KBError(f"empty query {q!r}")
         qvecs = self.encoder.encode(texts)
         return [self._rank(t, v, k) for t, v in zip(texts, qvecs)]
+
+    @functools.cached_property
+    def _position(self) -> dict[str, int]:
+        """Entry id -> its row, made on first use."""
+        return {entry_id: i for i, entry_id in enumerate(self.ids)}
+
+    def view_scores(self, query: str, entry_ids: Sequence[str]) -> list[tuple[float, float, float]]:
+        """(cosine with the task line, cosine with the body, normalized BM25) of each entry for
+        ``query`` (a core phrase, as ``search(..., normalize=False)`` takes it): the parts the
+        hybrid score mixes, which the learned source ranker weighs for itself. The query's
+        vector comes from the encoder's cache when ``search`` has just embedded it."""
+        text = query.strip()
+        if not text:
+            raise KBError(f"empty query {query!r}")
+        qvec = self.encoder.encode([text])[0]
+        lex = self.bm25.scores(tokenize(text))
+        top = float(lex.max()) if lex.size else 0.0
+        vectors = self.index.vectors.reshape(len(self.ids), VIEWS, -1)
+        out = []
+        for entry_id in entry_ids:
+            i = self._position[entry_id]
+            views = vectors[i] @ qvec
+            lexical = float(lex[i]) / top if top > 0 else 0.0
+            out.append(
+                (
+                    round(float(views[0]), SCORE_DIGITS),
+                    round(float(views[1]), SCORE_DIGITS),
+                    round(lexical, SCORE_DIGITS),
+                )
+            )
+        return out
 
     def select(self, spec: TaskSpec) -> tuple[TaskTree, float]:
         """The source tree for a parsed target task and its similarity score."""
