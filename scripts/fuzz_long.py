@@ -25,7 +25,15 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(REPO), str(REPO / "tests")]
 
-from fuzz_strategies import ENCODER_KINDS, KINDS, Hang, Kind, Leak, bounded  # noqa: E402
+from fuzz_strategies import (  # noqa: E402
+    ENCODER_KINDS,
+    KINDS,
+    Hang,
+    Kind,
+    Leak,
+    bounded,
+    frozen_heap,
+)
 from hypothesis import HealthCheck, Phase, given, seed, settings  # noqa: E402
 
 
@@ -120,17 +128,18 @@ def main(argv: list[str] | None = None) -> int:
 
         get_encoder().encode(["warm up"])
     failed = False
-    for name in names:
-        tally = run_kind(KINDS[name], args.examples, args.max_seconds, args.seed)
-        early = "  (stopped at --max-seconds)" if tally.stopped_early else ""
-        print(
-            f"{name:<13} {tally.examples:>8} {tally.tracebacks:>10} {tally.violations:>10} "
-            f"{tally.hangs:>5} {tally.memory:>6} {tally.seconds:>8.0f}{early}",
-            flush=True,
-        )
-        for line in tally.first:
-            print(f"  {line}", flush=True)
-        failed = failed or tally.failures > 0
+    with frozen_heap():  # what is loaded by now stays out of each full collection's walk
+        for name in names:
+            tally = run_kind(KINDS[name], args.examples, args.max_seconds, args.seed)
+            early = "  (stopped at --max-seconds)" if tally.stopped_early else ""
+            print(
+                f"{name:<13} {tally.examples:>8} {tally.tracebacks:>10} {tally.violations:>10} "
+                f"{tally.hangs:>5} {tally.memory:>6} {tally.seconds:>8.0f}{early}",
+                flush=True,
+            )
+            for line in tally.first:
+                print(f"  {line}", flush=True)
+            failed = failed or tally.failures > 0
     return 1 if failed else 0
 
 

@@ -16,6 +16,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import functools
+import gc
 import io
 import json
 import os
@@ -24,6 +25,7 @@ import shutil
 import signal
 import string
 import tempfile
+import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,6 +41,9 @@ EXAMPLES = int(os.environ.get("LOCALBT_FUZZ_EXAMPLES", "200"))
 #: One example's bounds: wall-clock seconds, and growth of the process's peak RSS in MiB.
 TIME_LIMIT = float(os.environ.get("LOCALBT_FUZZ_SECONDS", "20"))
 MEMORY_LIMIT_MB = 512
+#: One tree picture in this many is drawn by the real Graphviz ``dot``; the others by the real
+#: DOT writer alone (see ``sampled_graphviz``).
+DOT_EVERY = max(1, int(os.environ.get("LOCALBT_FUZZ_DOT_EVERY", "16")))
 #: A KB id known to the shipped KB: jobs and generate name it so no encoder is loaded.
 SOURCE_ID = "tea-making"
 
@@ -80,6 +85,21 @@ def bounded(seconds: float = TIME_LIMIT) -> Iterator[None]:
     grown = _peak_mb() - before
     if grown > MEMORY_LIMIT_MB:
         raise Leak(f"example raised peak memory by {grown:.0f} MiB")
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Everything loaded so far (the sentence encoder: torch and transformers, millions of
+    objects) kept out of the garbage collector's reach while the examples run. Each full
+    collection walks every tracked object: with the encoder loaded that was most of a fuzzed
+    batch's time (about 1 s of a 1.04 s example on the loaded machine, 33-65 ms with it frozen);
+    the examples' own objects are collected as before."""
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
 
 
 @dataclass
@@ -234,6 +254,15 @@ HOSTILE = [
 ]
 
 
+# The strategies a draw uses are built once, here and below: hypothesis validates and analyses
+# each strategy object the first time it draws from it, which for a strategy built anew inside
+# every draw cost more than the draw itself (the roundtrip kind: 56 ms of 65 ms an example).
+_OP = st.sampled_from(["cut", "insert", "insert", "dup", "truncate", "char"])
+_PIECE = st.sampled_from(HOSTILE) | st.text(max_size=6)
+_CHAR = st.characters()
+_REPEAT = st.integers(1, 4)
+
+
 @st.composite
 def mutated(draw: st.DrawFn, base: st.SearchStrategy[str], max_mutations: int = 3) -> str:
     """``base`` text, sometimes left valid, else broken by cuts, inserts, duplications."""
@@ -241,20 +270,20 @@ def mutated(draw: st.DrawFn, base: st.SearchStrategy[str], max_mutations: int = 
     for _ in range(draw(st.integers(0, max_mutations))):
         n = len(text)
         i = draw(st.integers(0, n))
-        op = draw(st.sampled_from(["cut", "insert", "insert", "dup", "truncate", "char"]))
+        op = draw(_OP)
         if op == "cut":
             j = draw(st.integers(i, min(n, i + 40)))
             text = text[:i] + text[j:]
         elif op == "insert":
-            piece = draw(st.sampled_from(HOSTILE) | st.text(max_size=6))
+            piece = draw(_PIECE)
             text = text[:i] + piece + text[i:]
         elif op == "dup":
             j = draw(st.integers(i, min(n, i + 80)))
-            text = text[:j] + text[i:j] * draw(st.integers(1, 4)) + text[j:]
+            text = text[:j] + text[i:j] * draw(_REPEAT) + text[j:]
         elif op == "truncate":
             text = text[:i]
         else:
-            text = text[:i] + draw(st.characters()) + text[i + 1 :]
+            text = text[:i] + draw(_CHAR) + text[i + 1 :]
     return text
 
 
@@ -343,30 +372,32 @@ def _node_json(leaf_only: bool = False) -> st.SearchStrategy[dict[str, Any]]:
 NODE_JSON = _node_json()
 
 
+_DOC_FIELDS = st.fixed_dictionaries(
+    {
+        "format": st.sampled_from(["localbt.tree/1", "localbt.tree/2"])
+        | st.sampled_from(["localbt.tree/3", "", None, 1]),
+        "task": WORDS | JSON_SCALAR,
+    },
+    optional={
+        "id": SLUG | JSON_SCALAR,
+        "domain": SLUG | JSON_SCALAR,
+        "description": WORDS | JSON_SCALAR,
+        "source": st.none()
+        | st.fixed_dictionaries(
+            {"id": SLUG, "task": WORDS},
+            optional={"score": st.floats(-1, 1) | JSON_SCALAR, "x": JSON_SCALAR},
+        )
+        | JSON_SCALAR,
+        "x_extra": JSON_ANY,
+    },
+)
+_ONE_IN_TEN = st.integers(0, 9)
+
+
 @st.composite
 def _tree_doc(draw: st.DrawFn) -> dict[str, Any]:
-    doc = draw(
-        st.fixed_dictionaries(
-            {
-                "format": st.sampled_from(["localbt.tree/1", "localbt.tree/2"])
-                | st.sampled_from(["localbt.tree/3", "", None, 1]),
-                "task": WORDS | JSON_SCALAR,
-            },
-            optional={
-                "id": SLUG | JSON_SCALAR,
-                "domain": SLUG | JSON_SCALAR,
-                "description": WORDS | JSON_SCALAR,
-                "source": st.none()
-                | st.fixed_dictionaries(
-                    {"id": SLUG, "task": WORDS},
-                    optional={"score": st.floats(-1, 1) | JSON_SCALAR, "x": JSON_SCALAR},
-                )
-                | JSON_SCALAR,
-                "x_extra": JSON_ANY,
-            },
-        )
-    )
-    if draw(st.integers(0, 9)):
+    doc = draw(_DOC_FIELDS)
+    if draw(_ONE_IN_TEN):
         doc["root"] = draw(NODE_JSON)
     return doc
 
@@ -493,41 +524,55 @@ ELEMENT = st.recursive(
 )
 
 
+_VERSION = st.sampled_from(['BTCPP_format="4"', 'BTCPP_format="3"', "", 'BTCPP_format="x"'])
+_TREE_IDS = st.lists(
+    st.sampled_from(["M", "T1", "T2"]) | IDENT, min_size=1, max_size=3, unique=True
+)
+#: main_tree_to_execute: the first tree's ID ("first"), none, or an ID no tree has.
+_MAIN = st.sampled_from(["first", "", ' main_tree_to_execute="Z"'])
+_DECL = st.sampled_from(['<?xml version="1.0" encoding="UTF-8"?>\n', "", "<!-- c -->"])
+
+
 @st.composite
 def _btcpp_doc(draw: st.DrawFn) -> str:
-    version = draw(
-        st.sampled_from(['BTCPP_format="4"', 'BTCPP_format="3"', "", 'BTCPP_format="x"'])
-    )
-    ids = draw(
-        st.lists(st.sampled_from(["M", "T1", "T2"]) | IDENT, min_size=1, max_size=3, unique=True)
-    )
-    main = draw(
-        st.sampled_from([f' main_tree_to_execute="{ids[0]}"', "", ' main_tree_to_execute="Z"'])
-    )
+    version = draw(_VERSION)
+    ids = draw(_TREE_IDS)
+    main = draw(_MAIN)
+    if main == "first":
+        main = f' main_tree_to_execute="{ids[0]}"'
     trees = "".join(f'<BehaviorTree ID="{i}">{draw(ELEMENT)}</BehaviorTree>' for i in ids)
     model = ""
     if draw(st.booleans()):
-        model = draw(_tree_nodes_model())
-    decl = draw(st.sampled_from(['<?xml version="1.0" encoding="UTF-8"?>\n', "", "<!-- c -->"]))
+        model = draw(TREE_NODES_MODEL)
+    decl = draw(_DECL)
     return f"{decl}<root {version}{main}>{trees}{model}</root>\n"
+
+
+_MODEL_COUNT = st.integers(0, 4)
+_MODEL_KIND = st.sampled_from(["Action", "Condition", "Control", "Decorator", "SubTree", "X"])
+_MODEL_ID = st.sampled_from(["Pick", "Place", "IsHolding", "MoveArm", ""]) | IDENT
+_PORT_COUNT = st.integers(0, 2)
+_PORT_TAG = st.sampled_from(["input_port", "output_port", "inout_port", "port"])
+_PORT_NAME = IDENT | SHORT_TEXT
 
 
 @st.composite
 def _tree_nodes_model(draw: st.DrawFn) -> str:
     parts = []
-    for _ in range(draw(st.integers(0, 4))):
-        kind = draw(
-            st.sampled_from(["Action", "Condition", "Control", "Decorator", "SubTree", "X"])
-        )
-        ident = draw(st.sampled_from(["Pick", "Place", "IsHolding", "MoveArm", ""]) | IDENT)
+    for _ in range(draw(_MODEL_COUNT)):
+        kind = draw(_MODEL_KIND)
+        ident = draw(_MODEL_ID)
         ports = []
-        for _ in range(draw(st.integers(0, 2))):
-            tag = draw(st.sampled_from(["input_port", "output_port", "inout_port", "port"]))
-            name = _escape(draw(IDENT | SHORT_TEXT))
+        for _ in range(draw(_PORT_COUNT)):
+            tag = draw(_PORT_TAG)
+            name = _escape(draw(_PORT_NAME))
             default = f' default="{_escape(draw(WORDS))}"' if draw(st.booleans()) else ""
             ports.append(f'<{tag} name="{name}"{default}>{_escape(draw(WORDS))}</{tag}>')
         parts.append(f'<{kind} ID="{_escape(ident)}">{"".join(ports)}</{kind}>')
     return f"<TreeNodesModel>{''.join(parts)}</TreeNodesModel>"
+
+
+TREE_NODES_MODEL = _tree_nodes_model()
 
 
 def _valid_xml() -> st.SearchStrategy[str]:
@@ -588,12 +633,16 @@ _PALETTE = st.fixed_dictionaries(
 )
 
 
+_ONE_IN_FIVE = st.integers(0, 4)
+_ODD_KEY = st.integers(0, 9) | st.booleans() | st.none()
+
+
 @st.composite
 def _palette_data(draw: st.DrawFn) -> dict[Any, Any]:
     data: dict[Any, Any] = draw(_PALETTE)
-    if draw(st.integers(0, 4)) == 0:  # YAML allows keys that are not strings
-        data[draw(st.integers(0, 9) | st.booleans() | st.none())] = draw(JSON_SCALAR)
-    if draw(st.integers(0, 4)) == 0:
+    if draw(_ONE_IN_FIVE) == 0:  # YAML allows keys that are not strings
+        data[draw(_ODD_KEY)] = draw(JSON_SCALAR)
+    if draw(_ONE_IN_FIVE) == 0:
         data[draw(IDENT)] = draw(JSON_SCALAR)
     return data
 
@@ -613,7 +662,7 @@ PALETTE = st.one_of(
         mutated(
             st.builds(
                 lambda m, wrap: f'<root BTCPP_format="4">{m}</root>' if wrap else m,
-                _tree_nodes_model(),
+                TREE_NODES_MODEL,
                 st.booleans(),
             )
         ),
@@ -624,19 +673,25 @@ PALETTE = st.one_of(
 # --- KB entries (kb add: tree.json; kb import: XML) -----------------------------------------
 
 
+_ENTRY_PHASES = st.lists(st.lists(WORDS, min_size=1, max_size=3), min_size=1, max_size=3)
+_ENTRY_ID = st.none() | SLUG | st.sampled_from(["Bad Id", "../x", ""])
+_ENTRY_DOMAIN = st.none() | SLUG | st.sampled_from(["Bad Domain"])
+_ENTRY_DESCRIPTION = st.none() | WORDS
+
+
 @st.composite
 def _kb_entry_doc(draw: st.DrawFn) -> str:
     from localbt.formats import treejson
     from localbt.tree import TaskTree, three_layer
 
     task = draw(WORDS)
-    phases = draw(st.lists(st.lists(WORDS, min_size=1, max_size=3), min_size=1, max_size=3))
+    phases = draw(_ENTRY_PHASES)
     tree = TaskTree(
         task,
         three_layer(task, phases),
-        id=draw(st.none() | SLUG | st.sampled_from(["Bad Id", "../x", ""])),
-        domain=draw(st.none() | SLUG | st.sampled_from(["Bad Domain"])),
-        description=draw(st.none() | WORDS),
+        id=draw(_ENTRY_ID),
+        domain=draw(_ENTRY_DOMAIN),
+        description=draw(_ENTRY_DESCRIPTION),
     )
     return treejson.dumps(tree)
 
@@ -680,8 +735,10 @@ JOBS = st.one_of(
     st.tuples(
         st.just(".yaml"),
         mutated(
-            st.lists(_job_obj() | WORDS, max_size=4).flatmap(
-                lambda jobs: st.sampled_from([_yaml(jobs), _yaml({"jobs": jobs})])
+            st.builds(
+                lambda jobs, wrapped: _yaml({"jobs": jobs} if wrapped else jobs),
+                st.lists(_job_obj() | WORDS, max_size=4),
+                st.booleans(),
             )
         ),
     ),
@@ -691,34 +748,50 @@ JOBS = st.one_of(
 # --- Phase-Step answers and task strings -------------------------------------------------------
 
 
+_UP_TO_FOUR = st.integers(0, 4)
+_ONE_IN_SIX = st.integers(0, 5)
+#: Phase p's number: p itself (twice as likely), 0 or 99.
+_PHASE_NUMBER = st.sampled_from(["p", "p", 0, 99])
+_STEP_END = st.sampled_from([";", ".", ";", "", ",", "!"])
+_JUNK_LINE = WORDS | SHORT_TEXT
+_SEP = st.sampled_from(["\n", "\r\n", "\r"])
+_ANSWER_END = st.sampled_from(["\n", "", "Step", "Pha", "Step 9"])
+
+
 @st.composite
 def _answer(draw: st.DrawFn) -> str:
     lines = []
-    for p in range(1, draw(st.integers(0, 4)) + 1):
-        if draw(st.integers(0, 5)):
-            lines.append(f"Phase {draw(st.sampled_from([p, p, 0, 99]))}.")
-        for s in range(1, draw(st.integers(0, 4)) + 1):
-            end = draw(st.sampled_from([";", ".", ";", "", ",", "!"]))
+    for p in range(1, draw(_UP_TO_FOUR) + 1):
+        if draw(_ONE_IN_SIX):
+            number = draw(_PHASE_NUMBER)
+            lines.append(f"Phase {p if number == 'p' else number}.")
+        for s in range(1, draw(_UP_TO_FOUR) + 1):
+            end = draw(_STEP_END)
             lines.append(f"Step {s}. {draw(WORDS)}{end}")
     if draw(st.booleans()):
-        lines.insert(draw(st.integers(0, len(lines))), draw(WORDS | SHORT_TEXT))
-    sep = draw(st.sampled_from(["\n", "\r\n", "\r"]))
-    return sep.join(lines) + draw(st.sampled_from(["\n", "", "Step", "Pha", "Step 9"]))
+        lines.insert(draw(st.integers(0, len(lines))), draw(_JUNK_LINE))
+    sep = draw(_SEP)
+    return sep.join(lines) + draw(_ANSWER_END)
 
 
 ANSWER = mutated(_answer())
 
 
+_TOOL = WORDS | st.just("")
+_PHASE_COUNT = st.sampled_from(["1", "3", "0", "five", "twelve", "-2", "99999999999999999999"])
+_VERB_LIST = st.lists(WORD | SHORT_TEXT, max_size=3)
+
+
 @st.composite
 def _task(draw: st.DrawFn) -> str:
-    text = draw(WORDS | SHORT_TEXT)
+    text = draw(_JUNK_LINE)
     if draw(st.booleans()):
-        text += " with " + draw(WORDS | st.just(""))
+        text += " with " + draw(_TOOL)
     if draw(st.booleans()):
-        n = draw(st.sampled_from(["1", "3", "0", "five", "twelve", "-2", "99999999999999999999"]))
+        n = draw(_PHASE_COUNT)
         text += f" in {n} phase{'s' if draw(st.booleans()) else ''}"
     if draw(st.booleans()):
-        verbs = draw(st.lists(WORD | SHORT_TEXT, max_size=3))
+        verbs = draw(_VERB_LIST)
         text += ", only use the following verb: " + ", ".join(verbs)
     return text
 
@@ -909,6 +982,32 @@ def scripted_pipeline() -> Iterator[None]:
         localbt.pipeline.Pipeline = real  # type: ignore[misc]
 
 
+@contextlib.contextmanager
+def sampled_graphviz() -> Iterator[None]:
+    """``localbt run`` draws each job's ``tree.svg`` with a Graphviz ``dot`` process: 60-120 ms
+    a job on this machine, most of a fuzzed batch's time. Inside, every picture still goes
+    through the real DOT writer and its UTF-8 encoding (what a fuzzed name can break), and one
+    in ``DOT_EVERY`` (chosen by the DOT text's CRC, so the same input always takes the same
+    path) through the real ``dot`` too; the others write the DOT bytes as the picture. ``dot``'s
+    own failures end in "no picture" by design (``runner._picture``), so what the properties see
+    of a skipped ``dot`` is its time alone."""
+    from localbt.formats import render
+
+    real = render.render_image
+
+    def draw(tree: Any, fmt: str) -> bytes:
+        data = render.to_dot(tree).encode("utf-8")
+        if zlib.crc32(data) % DOT_EVERY == 0:
+            return real(tree, fmt)
+        return data
+
+    render.render_image = draw  # type: ignore[assignment]
+    try:
+        yield
+    finally:
+        render.render_image = real  # type: ignore[assignment]
+
+
 def check_run_output(out: Path) -> dict[str, Any]:
     """A finished batch's folder: a complete summary, a complete folder per job that is ok, no
     partial folder left."""
@@ -931,7 +1030,7 @@ def check_jobs(item: tuple[str, str]) -> None:
         jobs = d / f"jobs{suffix}"
         jobs.write_text(text, encoding="utf-8", errors="surrogatepass")
         before = snapshot(d)
-        with scripted_pipeline():
+        with scripted_pipeline(), sampled_graphviz():
             ran = cli(["run", str(jobs), "--out", str(d / "out"), "--quiet", "--source", SOURCE_ID])
         assert_only_changed(before, snapshot(d), "out")
         if (d / "out" / "summary.json").exists():
@@ -1059,7 +1158,7 @@ def _batch(lines: list[str], answer: Callable[[str], str]) -> dict[str, Any]:
         jobs = d / "jobs.jsonl"
         jobs.write_text("\n".join(lines) + "\n", encoding="utf-8", errors="surrogatepass")
         before = snapshot(d)
-        with fake_decoder(answer):
+        with fake_decoder(answer), sampled_graphviz():
             ran = cli(
                 [
                     "run",

@@ -6,10 +6,11 @@ Construction grounds verbs with the sentence encoder, hence the ``encoder`` mark
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
-from fuzz_strategies import EXAMPLES, KINDS
+from fuzz_strategies import EXAMPLES, KINDS, frozen_heap
 from test_fuzz_inputs import fuzz_test
 
 pytestmark = pytest.mark.encoder
@@ -19,8 +20,11 @@ BATCHES = max(10, EXAMPLES // 8)
 
 
 @pytest.fixture(scope="module", autouse=True)
-def _encoder_once(encoder: Any) -> None:
-    """Load the encoder before the first example, so that no example pays for it (the bound)."""
+def _encoder_once(encoder: Any) -> Iterator[None]:
+    """Load the encoder before the first example, so that no example pays for it (the bound),
+    and keep its objects out of the garbage collector's walks while the examples run."""
+    with frozen_heap():
+        yield
 
 
 test_fuzz_a_batch_with_one_fuzzed_line_finishes_every_other_job = fuzz_test(

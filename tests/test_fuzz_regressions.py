@@ -239,3 +239,21 @@ def test_a_yaml_escape_past_the_last_character_is_one_line(
         f"localbt: error: {path}: invalid YAML: an escape is not a Unicode character "
         "(chr() arg not in range(0x110000))\n"
     )
+
+
+def test_validate_refuses_an_id_that_export_to_xml_refuses(tmp_path: Path) -> None:
+    """Found by the suite's tree-xml profile as a real BTGenBot file with
+    <Action ID="Arreter le robot"/>: validate said OK, export --to xml refused the space (which
+    BehaviorTree.CPP 4 forbids in IDs); json and tick still read it."""
+    path = tmp_path / "tree.xml"
+    path.write_text(
+        '<root BTCPP_format="3"><BehaviorTree ID="M"><Sequence>'
+        '<Action ID="Arreter le robot"/></Sequence></BehaviorTree></root>',
+        encoding="utf-8",
+    )
+    for argv in (["validate", str(path)], ["export", str(path), "--to", "xml"]):
+        ran = cli(argv)
+        assert ran.code == 1 and ran.err.count("\n") == 1, ran
+        assert "node ID 'Arreter le robot' holds ' '" in ran.err, ran
+    assert cli(["export", str(path), "--to", "json", "-o", str(tmp_path / "t.json")]).code == 0
+    assert cli(["tick", str(path)]).code == 0

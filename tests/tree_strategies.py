@@ -32,13 +32,19 @@ BUILTIN_COMPOSITES = ["Sequence", "Fallback", "ReactiveSequence", "ReactiveFallb
 BUILTIN_DECORATORS = ["Inverter", "ForceSuccess", "ForceFailure"]
 
 
+_KIND = st.sampled_from([ACTION, CONDITION])
+# One explicit ID is never both an Action and a Condition (export refuses that).
+_LEAF_ID = {
+    kind: st.none() | IDENT.map(lambda s, prefix=prefix: prefix + s)
+    for kind, prefix in ((ACTION, "Act"), (CONDITION, "Cond"))
+}
+
+
 @st.composite
 def leaf(draw: st.DrawFn, *, with_ids: bool = True) -> Node:
-    kind = draw(st.sampled_from([ACTION, CONDITION]))
+    kind = draw(_KIND)
     name = draw(XML_TEXT)
-    # One explicit ID is never both an Action and a Condition (export refuses that).
-    prefix = "Act" if kind == ACTION else "Cond"
-    node_id = draw(st.none() | IDENT.map(lambda s: prefix + s)) if with_ids else None
+    node_id = draw(_LEAF_ID[kind]) if with_ids else None
     ports = draw(PORTS) if with_ids else ()
     return Node(kind, name, (), node_id, ports)
 
@@ -79,20 +85,28 @@ def _valid(node: Node) -> bool:
     return True
 
 
+#: The document fields of a tree (built once, as ``nodes``: not anew in every draw).
+_SOURCE = st.none() | st.builds(SourceRef, IDENT, XML_TEXT,
+                                st.none() | st.floats(-1, 1, allow_nan=False))
+_EXTRA = st.dictionaries(IDENT.map(lambda s: "x_" + s),
+                         st.integers() | XML_TEXT | st.lists(st.integers(), max_size=3),
+                         max_size=2)
+_DOC_ID = st.none() | IDENT
+_DOMAIN = st.none() | st.sampled_from(["assembly", "kitchen"])
+_DESCRIPTION = st.none() | XML_TEXT
+
+
 @st.composite
 def task_trees(draw: st.DrawFn, *, imported: bool = True) -> TaskTree:
     root = draw(nodes(imported=imported))
-    source = draw(st.none() | st.builds(SourceRef, IDENT, XML_TEXT,
-                                         st.none() | st.floats(-1, 1, allow_nan=False)))
-    extra = draw(st.dictionaries(IDENT.map(lambda s: "x_" + s),
-                                 st.integers() | XML_TEXT | st.lists(st.integers(), max_size=3),
-                                 max_size=2))
+    source = draw(_SOURCE)
+    extra = draw(_EXTRA)
     return TaskTree(
         task=draw(XML_TEXT),
         root=root,
         source=source,
-        id=draw(st.none() | IDENT),
-        domain=draw(st.none() | st.sampled_from(["assembly", "kitchen"])),
-        description=draw(st.none() | XML_TEXT),
+        id=draw(_DOC_ID),
+        domain=draw(_DOMAIN),
+        description=draw(_DESCRIPTION),
         extra=extra,
     )

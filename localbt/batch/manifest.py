@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import platform
 import sys
@@ -30,6 +31,16 @@ RELEVANT_PACKAGES: tuple[str, ...] = (
 
 
 def package_versions() -> dict[str, str]:
+    """The installed versions of ``RELEVANT_PACKAGES`` (a copy: the caller may change it)."""
+    return dict(_package_versions())
+
+
+@functools.lru_cache(maxsize=1)
+def _package_versions() -> dict[str, str]:
+    """Read once per process: ``importlib.metadata`` scans every ``sys.path`` entry and parses
+    each METADATA file on every call (6 ms warm, 330 ms cold here), and what is installed does
+    not change under a running process; ``localbt run`` and every ``run_batch`` of the API
+    paid it per batch."""
     out = {}
     for name in RELEVANT_PACKAGES:
         try:

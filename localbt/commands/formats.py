@@ -176,6 +176,10 @@ def validate(file_path: Path, tree_id: str | None, out_fmt: str, palette_path: P
     """Check that FILE (tree JSON or BehaviorTree.CPP XML) reads as a valid tree: one line."""
     palette = load_palette(palette_path) if palette_path is not None else None
     tree, source, text = _read(file_path, tree_id)
+    # What validate accepts, export --to xml writes: the readers keep an ID BehaviorTree.CPP 4
+    # forbids ("move to", from a v3 file) so that json and tick still work, but the writer
+    # refuses it; written here and thrown away, the writer's refusal is validate's too.
+    render(tree, "xml", palette=palette)
     version = 2 if any(n.skill is not None for _, n in walk(tree.root)) else 1
     kind = "BehaviorTree.CPP XML" if looks_like_xml(source, text) else f"localbt.tree/{version}"
     nodes = sum(1 for _ in walk(tree.root))
