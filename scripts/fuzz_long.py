@@ -9,8 +9,11 @@ Runs the strategies and checks of ``tests/fuzz_strategies.py`` (the same as the 
 shrinking, and every failure counted: a *traceback* is an exception that left ``localbt``'s
 error handling, a *violation* a broken contract (a two-line error, a file touched outside the
 output folder, a half-written file, validate and export disagreeing), a *hang* an example over
-the time bound, *memory* one over the memory bound. Prints one row per kind and the first
-failures of each; exit 1 when any kind had a failure. The batch kinds load the sentence encoder.
+the time bound (CPU time, with a wall-clock backstop: ``fuzz_strategies.bounded``), *memory*
+one over the memory bound; *cpu s* is the process's CPU time for the kind (on a shared machine,
+the wall-clock *seconds* measure the other jobs as much as this one). Prints one row per kind
+and the first failures of each; exit 1 when any kind had a failure. The batch kinds load the
+sentence encoder; what is loaded before the first example is frozen out of the collector's walks.
 """
 
 from __future__ import annotations
@@ -51,6 +54,8 @@ class Tally:
     hangs: int = 0
     memory: int = 0
     seconds: float = 0.0
+    #: The process's CPU time (all threads): on a shared machine, what the kind itself cost.
+    cpu_seconds: float = 0.0
     stopped_early: bool = False
     first: list[str] = field(default_factory=list)
 
@@ -64,6 +69,7 @@ def run_kind(kind: Kind, examples: int, max_seconds: float | None, seed_value: i
     but ``max_seconds``."""
     tally = Tally()
     began = time.monotonic()
+    cpu_began = time.process_time()
 
     @settings(
         max_examples=examples,
@@ -104,6 +110,7 @@ def run_kind(kind: Kind, examples: int, max_seconds: float | None, seed_value: i
     except _TimeUp:
         tally.stopped_early = True
     tally.seconds = time.monotonic() - began
+    tally.cpu_seconds = time.process_time() - cpu_began
     return tally
 
 
@@ -120,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown kind(s) {', '.join(unknown)} (known: {', '.join(KINDS)})")
     print(
         f"{'kind':<13} {'examples':>8} {'tracebacks':>10} {'violations':>10} {'hangs':>5} "
-        f"{'memory':>6} {'seconds':>8}",
+        f"{'memory':>6} {'seconds':>8} {'cpu s':>7}",
         flush=True,
     )
     if ENCODER_KINDS & set(names):  # loaded before the first example, not inside its bound
@@ -134,7 +141,8 @@ def main(argv: list[str] | None = None) -> int:
             early = "  (stopped at --max-seconds)" if tally.stopped_early else ""
             print(
                 f"{name:<13} {tally.examples:>8} {tally.tracebacks:>10} {tally.violations:>10} "
-                f"{tally.hangs:>5} {tally.memory:>6} {tally.seconds:>8.0f}{early}",
+                f"{tally.hangs:>5} {tally.memory:>6} {tally.seconds:>8.0f} "
+                f"{tally.cpu_seconds:>7.0f}{early}",
                 flush=True,
             )
             for line in tally.first:

@@ -38,8 +38,10 @@ from localbt.cli import main
 
 #: Examples per kind in the suite; the long profile sets the environment variable to 10000.
 EXAMPLES = int(os.environ.get("LOCALBT_FUZZ_EXAMPLES", "200"))
-#: One example's bounds: wall-clock seconds, and growth of the process's peak RSS in MiB.
+#: One example's bounds: seconds of the process's CPU time, and growth of its peak RSS in MiB.
 TIME_LIMIT = float(os.environ.get("LOCALBT_FUZZ_SECONDS", "20"))
+#: A wall-clock backstop for an example that hangs without computing (a wait, a lock).
+WALL_LIMIT = float(os.environ.get("LOCALBT_FUZZ_WALL_SECONDS", str(10 * TIME_LIMIT)))
 MEMORY_LIMIT_MB = 512
 #: One tree picture in this many is drawn by the real Graphviz ``dot``; the others by the real
 #: DOT writer alone (see ``sampled_graphviz``).
@@ -66,22 +68,35 @@ def _peak_mb() -> float:
 
 
 @contextlib.contextmanager
-def bounded(seconds: float = TIME_LIMIT) -> Iterator[None]:
-    """Raise ``Hang`` in the example after ``seconds``; ``Leak`` when its peak RSS grew too much."""
+def bounded(seconds: float = TIME_LIMIT, wall: float = WALL_LIMIT) -> Iterator[None]:
+    """Raise ``Hang`` in the example after ``seconds`` of CPU time or ``wall`` seconds of wall
+    clock; ``Leak`` when its peak RSS grew too much.
+
+    CPU time, not wall clock: under ``nice -n 19`` on a machine whose two cores run someone
+    else's jobs, this process got about 1% of a core, and a 40 ms batch took over 20 s of wall
+    clock (the suite's batch-answer test failed so, and its shrinking gave up after 5 minutes).
+    A loop that never ends burns CPU time, so it is still caught; a wait that never ends is
+    caught by ``wall``."""
+    fired: list[str] = []
 
     def expire(signum: int, frame: object) -> None:
+        fired.append("CPU" if signum == signal.SIGPROF else "wall-clock")
         raise _Expired
 
     before = _peak_mb()
-    previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    previous = signal.signal(signal.SIGALRM, expire), signal.signal(signal.SIGPROF, expire)
+    signal.setitimer(signal.ITIMER_PROF, seconds)
+    signal.setitimer(signal.ITIMER_REAL, wall)
     try:
         yield
     except _Expired:
-        raise Hang(f"example ran longer than {seconds} s") from None
+        limit = seconds if fired[-1] == "CPU" else wall
+        raise Hang(f"example ran longer than {limit} s of {fired[-1]} time") from None
     finally:
+        signal.setitimer(signal.ITIMER_PROF, 0)
         signal.setitimer(signal.ITIMER_REAL, 0)
-        signal.signal(signal.SIGALRM, previous)
+        signal.signal(signal.SIGALRM, previous[0])
+        signal.signal(signal.SIGPROF, previous[1])
     grown = _peak_mb() - before
     if grown > MEMORY_LIMIT_MB:
         raise Leak(f"example raised peak memory by {grown:.0f} MiB")
