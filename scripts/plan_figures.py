@@ -171,7 +171,7 @@ def _task_trees(args: argparse.Namespace, tally: Tally) -> Iterator[tuple[str, T
             if pipeline is None:
                 from localbt.pipeline import Pipeline  # loads the model: only when needed
 
-                pipeline = Pipeline(model=args.model, holdout=args.holdout)
+                pipeline = Pipeline(model=args.model, kb_dir=args.kb, holdout=args.holdout)
             began = time.monotonic()
             try:
                 result = pipeline.generate(task, repair=False)
@@ -185,6 +185,7 @@ def _task_trees(args: argparse.Namespace, tally: Tally) -> Iterator[tuple[str, T
                 "model": pipeline.decoder.model_id,
                 "seconds": round(time.monotonic() - began, 1),
                 "calls": len(result.calls),
+                "kb": pipeline._kb().content_hash,
                 "tree": treejson.to_obj(result.tree),
             }
             if args.cache is not None:
@@ -200,7 +201,7 @@ def _task_trees(args: argparse.Namespace, tally: Tally) -> Iterator[tuple[str, T
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--limit", type=int, default=None)
-    ap.add_argument("--kb", type=Path, default=None)
+    ap.add_argument("--kb", type=Path, default=None, help="the knowledge base (default: shipped)")
     ap.add_argument(
         "--tasks",
         type=Path,
