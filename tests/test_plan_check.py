@@ -85,13 +85,72 @@ def test_full_gripper_places_what_it_holds_first() -> None:
     assert v.missing == "holding(lid)"
     fixed = repair(PACK.children[1], PALETTE)
     assert skills(fixed.root) == [
-        "Pick(tape)",
-        "Place(tape, its place)",
+        "Pick(tape, {tape_pick_location})",
+        "Place(tape, {tape_pick_location})",
         "Pick(lid)",
         "Place(lid, box)",
     ]
-    assert fixed.root.children[1].name == "Place the tape on its place"
+    assert fixed.root.children[1].name == "Put the tape back at the pick location"
+    assert [(c.change, c.node, c.path) for c in fixed.changes] == [
+        ("changed", "Pick(tape)", "root/Step 1"),
+        ("inserted", "Place(tape, {tape_pick_location})", "root/Step 2"),
+        ("inserted", "Pick(lid)", "root/Step 2"),
+    ]
     assert check(fixed.root, PALETTE) == []
+
+
+def test_put_back_reads_the_location_its_pick_writes() -> None:
+    """The put-back's target is a blackboard entry the robot's Pick writes, not a phrase."""
+    fixed = repair(PACK.children[1], PALETTE).root
+    xml = render_text(TaskTree("t", fixed), "xml")
+    assert '<Pick name="Pick tape" object="tape" pick_location="{tape_pick_location}"/>' in xml
+    assert 'object="tape" target="{tape_pick_location}"/>' in xml
+    assert '<output_port name="pick_location">' in xml
+    unwritten = fixed.with_children([replace(fixed.children[0], ports=(("object", "tape"),))])
+    unwritten = fixed.with_children([*unwritten.children, *fixed.children[1:]])
+    for engine in ENGINES:
+        assert world_tick(TaskTree("t", fixed), engine=engine, palette=PALETTE).failures == []
+        run = world_tick(TaskTree("t", unwritten), engine=engine, palette=PALETTE)
+        assert run.result.status == "FAILURE"
+        assert run.failures == [
+            "root/Step 2: Place(tape, {tape_pick_location}) failed: reads the blackboard entry "
+            "{tape_pick_location}, which no node has written"
+        ]
+
+
+def test_an_inserted_pick_writes_the_location_of_its_own_put_back() -> None:
+    root = sequence("s", [cond("IsHolding", "Coffee Cup"), leaf("Pick", "plate")])
+    fixed = repair(root, PALETTE)
+    assert skills(fixed.root) == [
+        "Pick(Coffee Cup, {coffee_cup_pick_location})",
+        "IsHolding(Coffee Cup)",
+        "Place(Coffee Cup, {coffee_cup_pick_location})",
+        "Pick(plate)",
+    ]
+    assert [c.change for c in fixed.changes] == ["inserted", "inserted"]  # no "changed"
+
+
+def test_a_pick_that_already_writes_its_location_is_read_as_it_is() -> None:
+    mine = replace(leaf("Pick", "fork"), ports=(("object", "fork"), ("pick_location", "{bin}")))
+    fixed = repair(sequence("s", [mine, leaf("Pick", "knife")]), PALETTE)
+    assert skills(fixed.root) == ["Pick(fork, {bin})", "Place(fork, {bin})", "Pick(knife)"]
+    assert fixed.root.children[0] is mine and [c.change for c in fixed.changes] == ["inserted"]
+
+
+def test_a_palette_whose_pick_writes_nothing_puts_back_at_the_default(tmp_path: Path) -> None:
+    p = tmp_path / "p.yaml"
+    p.write_text(
+        "skills:\n"
+        "  - {id: Pick, ports: [object], requires: [free], effects: [holding(object)]}\n"
+        "  - id: Place\n"
+        "    ports: [object, {name: target, default: tray}]\n"
+        "    requires: [holding(object)]\n"
+        "    effects: ['at(object, target)', 'not holding(object)']\n",
+        "utf-8",
+    )
+    root = sequence("s", [leaf("Pick", "fork"), leaf("Pick", "knife")])
+    fixed = repair(root, load_palette(p))
+    assert skills(fixed.root) == ["Pick(fork)", "Place(fork, tray)", "Pick(knife)"]
 
 
 def test_drop_of_nothing_is_removed_and_pick_of_what_is_held_too() -> None:
@@ -122,8 +181,8 @@ def test_pick_into_a_full_gripper_and_capacity(tmp_path: Path) -> None:
     (v,) = check(root, PALETTE)
     assert v.missing == "a free gripper (it holds fork)"
     assert skills(repair(root, PALETTE).root) == [
-        "Pick(fork)",
-        "Place(fork, its place)",
+        "Pick(fork, {fork_pick_location})",
+        "Place(fork, {fork_pick_location})",
         "Pick(knife)",
     ]
     two = tmp_path / "two.yaml"
@@ -165,8 +224,8 @@ def test_a_guard_made_true_can_overfill_the_gripper_and_repair_empties_it() -> N
     assert v.missing == "a free gripper (it holds paper, sneakers)"
     fixed = repair(root, PALETTE)
     assert skills(fixed.root)[-3:] == [
-        "Place(paper, its place)",
-        "Place(sneakers, its place)",
+        "Place(paper, {paper_pick_location})",
+        "Place(sneakers, its place)",  # held by a guard, not by a Pick: no location written
         "Pick(insoles)",
     ]
     assert fixed.remaining == () and check(fixed.root, PALETTE) == []

@@ -8,21 +8,29 @@ controls run their children in order; SubTrees are already inlined by the reader
 whose skill ``requires`` a fact that does not hold is a violation: the node, its path, the fact.
 
 Repair fixes each violation where it is found and goes on from the repaired state: it inserts
-what achieves the missing fact (a Pick of the object, and first the Place of what a full gripper
-holds, at the Place's default target), and removes a step that would change nothing (a Drop of
-what is not held, a Pick of what is already held). A tree without violations comes back as the
-very same object, so its bytes cannot change.
+what achieves the missing fact (a Pick of the object, and first the put-back of what a full
+gripper holds), and removes a step that would change nothing (a Drop of what is not held, a Pick
+of what is already held). A tree without violations comes back as the very same object, so its
+bytes cannot change.
+
+The put-back returns the object to where it was picked up, a place only the robot knows: the
+skill that gave ``holding(object)`` (Pick) has an ``out`` port (the default palette's
+``pick_location``), repair remaps it on the Pick that took the object to a blackboard key of
+that object (``pick_location="{screws_pick_location}"``), and the inserted Place reads the same
+key as its target (``target="{screws_pick_location}"``): BehaviorTree.CPP's own data flow
+between ports, resolved by the robot at run time. The Pick's new port is recorded as a change.
+A palette whose holding skill has no ``out`` port puts back at the Place's default target.
 """
 
 from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from localbt.construction.palette import ACTION_KIND, Palette, Skill
-from localbt.construction.semantics import Fact, World
+from localbt.construction.semantics import Fact, World, key
 from localbt.tree import (
     ACTION,
     BUILTIN_CONTROLS,
@@ -59,10 +67,10 @@ class Violation:
 
 @dataclass(frozen=True)
 class Change:
-    """One node repair inserted (before the node at ``path``) or removed (the node at
-    ``path``), and why."""
+    """One node repair inserted (before the node at ``path``), removed or changed (the node at
+    ``path``: a Pick given the output port a put-back reads), and why."""
 
-    change: str  # "inserted" or "removed"
+    change: str  # "inserted", "removed" or "changed"
     node: str
     path: str
     why: str
@@ -114,10 +122,29 @@ def port_values(node: Node, skill: Skill) -> dict[str, str]:
 
 
 def shown_node(node: Node, skill: Skill | None = None) -> str:
-    """``Place(shipping boxes, online orders)``: the skill and its port values."""
+    """``Place(shipping boxes, online orders)``: the skill and the values of its input ports
+    (an output port is what the skill writes, not what it acts on)."""
     ident = node.skill or node.id or node.name
-    values = port_values(node, skill) if skill is not None else dict(node.ports)
+    if skill is None:
+        values = dict(node.ports)
+    else:
+        outs = {p.name for p in skill.ports if p.direction == "out"}
+        values = {k: v for k, v in port_values(node, skill).items() if k not in outs}
     return f"{ident}({', '.join(v for v in values.values() if v)})"
+
+
+def blackboard_key(obj: str, port: str) -> str:
+    """The blackboard reference of ``port`` for one object: ``{cpu_fan_pick_location}``
+    (lowercase letters, digits and ``_``: a key BehaviorTree.CPP and Groot2 accept)."""
+    stem = re.sub(r"[^a-z0-9]+", "_", key(obj)).strip("_") or "object"
+    return "{" + f"{stem}_{port}" + "}"
+
+
+def _out_port(skill: Skill) -> str | None:
+    """The output port of a skill that gives ``holding(object)``: where it was picked from."""
+    if not any(f.name == "holding" and not f.negated for f in skill.effects):
+        return None
+    return next((p.name for p in skill.ports if p.direction == "out"), None)
 
 
 def is_fallback(node: Node) -> bool:
@@ -143,6 +170,11 @@ class _Run:
     #: Violations nothing in the palette could fix (what is left after repair).
     unfixed: list[Violation] = field(default_factory=list)
     skills: dict[str, Skill] = field(init=False)
+    #: By object key: the node that last put it in the gripper, its path (None: inserted by
+    #: repair), its output port.
+    pickers: dict[str, tuple[Node, str | None, str]] = field(default_factory=dict)
+    #: Pick nodes a put-back reads from, by identity: (node, its output port, the key).
+    remaps: dict[int, tuple[Node, str, str]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.world = World(self.palette.capacity)
@@ -202,7 +234,7 @@ class _Run:
         values = port_values(node, skill)
         missing = [f for f in skill.requires if not self.world.holds(f, values)]
         if not missing:
-            self._apply(skill, values)
+            self._apply(skill, values, node, path)
             return [node]
         shown = shown_node(node, skill)
         found = [Violation(path, shown, node.name, self.world.describe(f, values)) for f in missing]
@@ -224,12 +256,50 @@ class _Run:
             inserted.extend(chain)
         for extra in inserted:
             self._record("inserted", shown_node(extra, self.semantic(extra)), path, why)
-        self._apply(skill, values)
+        self._apply(skill, values, node, path)
         return [*inserted, node] if self.repair else [node]
 
-    def _apply(self, skill: Skill, values: Mapping[str, str]) -> None:
+    def _apply(
+        self,
+        skill: Skill,
+        values: Mapping[str, str],
+        node: Node | None = None,
+        path: str | None = None,
+    ) -> None:
+        """Apply the effects; a node that takes an object in hand is remembered as its picker
+        (``path`` None: a node repair inserted, whose port needs no change of its own)."""
         for fact in skill.effects:
             self.world.apply(fact, values)
+        port = _out_port(skill)
+        if node is not None and port is not None:
+            for fact in skill.effects:
+                if fact.name == "holding" and not fact.negated and values.get(fact.args[0]):
+                    self.pickers[key(values[fact.args[0]])] = (node, path, port)
+
+    def put_back(self, held: str, budget: int) -> list[Node] | None:
+        """Free the gripper of ``held``: a Place at the location its Pick wrote (the Pick gets
+        the output port), else the palette's first way that releases it."""
+        picked = self.pickers.get(key(held))
+        roles = {"object": held}
+        if picked is not None:  # the entry the Pick already writes, else one for the object
+            given = dict(picked[0].ports).get(picked[2], "")
+            entry = given.startswith("{") and given.endswith("}")
+            roles["target"] = given if entry else blackboard_key(held, picked[2])
+        chain = self._use(_releasers(self.palette), roles, budget)
+        if chain and picked is not None and roles["target"] in dict(chain[-1].ports).values():
+            thing = re.sub(r"^(the|a|an) ", "", held, flags=re.I)
+            chain[-1] = replace(chain[-1], name=f"Put the {thing} back at the pick location")
+            node, path, port = picked
+            if id(node) not in self.remaps and port not in dict(node.ports):
+                self.remaps[id(node)] = (node, port, roles["target"])
+                if path is not None:
+                    self._record(
+                        "changed",
+                        shown_node(node, self.semantic(node)),
+                        path,
+                        f"writes {port}={roles['target']}, read by the put-back of {held}",
+                    )
+        return chain
 
     def _record(self, change: str, node: str, path: str, why: str) -> None:
         if self.repair:
@@ -254,13 +324,13 @@ class _Run:
                     break
                 oldest = self.world.held[0]
                 held = self.world.shown.get(oldest, oldest)
-                chain = self._use(_releasers(self.palette), {"object": held}, budget)
+                chain = self.put_back(held, budget)
                 if chain is None:
                     return None
                 out.extend(chain)
             return out if self.world.holds(fact, values) else None
         if fact.name == "holding" and fact.negated:
-            return self._use(_releasers(self.palette), {"object": args[0]}, budget)
+            return self.put_back(args[0], budget)
         if fact.name == "holding":
             return self._use(_makers(self.palette, "holding"), {"object": args[0]}, budget)
         if fact.name == "at" and not fact.negated:
@@ -285,8 +355,9 @@ class _Run:
                     break
                 before.extend(chain)
             else:
-                self._apply(skill, values)
-                return [*before, _new_leaf(skill, values)]
+                made = _new_leaf(skill, values)
+                self._apply(skill, values, made)
+                return [*before, made]
         return None
 
 
@@ -306,8 +377,13 @@ def _makers(palette: Palette, name: str) -> list[tuple[Skill, Fact]]:
 
 def _bind(skill: Skill, effect: Fact, roles: Mapping[str, str]) -> dict[str, str] | None:
     """The skill's port values: the effect's ports take the roles (its first the object, its
-    second the target), every other input port its default; None when one stays empty."""
+    second the target; a Place that releases takes the target of its ``at`` effect), every
+    other input port its default; None when one stays empty."""
     role_of = dict(zip(effect.args, ("object", "target")))
+    for other in skill.effects:
+        if other.name == "at" and not other.negated:
+            for port, role in zip(other.args, ("object", "target")):
+                role_of.setdefault(port, role)
     values = {}
     for port in skill.ports:
         if port.direction == "out":
@@ -366,7 +442,24 @@ def repair(root: Node, palette: Palette) -> PlanResult:
     if not run.changes:
         return PlanResult(root, tuple(run.violations), (), tuple(run.violations), repaired=True)
     fixed = out[0] if len(out) == 1 else Node(SEQUENCE, root.name, tuple(out)) if out else root
+    fixed = _remapped(fixed, run.remaps)
     return PlanResult(fixed, tuple(run.violations), tuple(run.changes), tuple(run.unfixed), True)
+
+
+def _remapped(node: Node, remaps: Mapping[int, tuple[Node, str, str]]) -> Node:
+    """``node`` with each Pick a put-back reads from given its output port (by identity: the
+    Pick the run saw, original or inserted)."""
+    if not remaps:
+        return node
+    hit = remaps.get(id(node))
+    if hit is not None and hit[0] is node:
+        return replace(node, ports=(*node.ports, (hit[1], hit[2])))
+    if not node.children:
+        return node
+    kids = [_remapped(child, remaps) for child in node.children]
+    if all(a is b for a, b in zip(kids, node.children)):
+        return node
+    return node.with_children(kids)
 
 
 def review(root: Node, palette: Palette, *, fix: bool = True) -> PlanResult:

@@ -10,7 +10,11 @@ skills:
   - id: Pick
     verbs: [pick, pick up, grab, grasp]
     phrase: "Pick up the {object}"
-    ports: [{name: object, description: "what to pick up"}]
+    ports:
+      - {name: object, description: "what to pick up"}
+      # Written by the robot; repair remaps it to {<object>_pick_location} on a Pick whose
+      # object it later puts back, and the inserted Place reads that key as its target.
+      - {name: pick_location, direction: out, description: "where the object was picked up from"}
     requires: [free]
     effects: [holding(object)]
   - id: Drop

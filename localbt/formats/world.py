@@ -8,13 +8,19 @@ plain run's answers, except that a neutral Condition outside a Fallback's guard 
 check the procedure expects to pass), so a tree that makes physical sense ticks to SUCCESS.
 When a Fallback's Action succeeds (a leaf outside the Fallback ticks next), its guarding
 Conditions hold, as the checker assumes (``localbt.construction.plan_check``). Works in both engines through their ``decide`` hook.
+
+Ports that name a blackboard entry (``{screws_pick_location}``) follow BehaviorTree.CPP's data
+flow: an Action that succeeds writes its ``out`` ports' entries, and a leaf that reads an entry
+nothing has written FAILS (in BehaviorTree.CPP its ``getInput`` would), so a put-back Place
+whose Pick does not write the location is caught here.
 """
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 
-from localbt.construction.palette import Palette
+from localbt.construction.palette import Palette, Skill
 from localbt.construction.plan_check import is_fallback, port_values, semantic_skill, shown_node
 from localbt.construction.semantics import Fact, World
 from localbt.formats import TickResult
@@ -31,6 +37,22 @@ class WorldRun:
 
     def lines(self) -> list[str]:
         return [*self.result.lines(), *(f"world: {f}" for f in self.failures)]
+
+
+#: A port value that names a blackboard entry, as BehaviorTree.CPP reads it: ``{key}``.
+_ENTRY = re.compile(r"^\{([^{}]+)\}$")
+
+
+def _entries(node: Node, skill: Skill | None) -> tuple[list[str], list[str]]:
+    """The blackboard entries a leaf reads and those it writes (its ``out`` ports)."""
+    outs = {p.name for p in skill.ports if p.direction == "out"} if skill is not None else set()
+    reads: list[str] = []
+    writes: list[str] = []
+    for port, value in node.ports:
+        m = _ENTRY.match(value.strip())
+        if m is not None:
+            (writes if port in outs else reads).append(m.group(1))
+    return reads, writes
 
 
 @dataclass
@@ -112,6 +134,7 @@ def world_tick(
     root = _labelled(tree.root, leaves)
     fallbacks = _mark_guards(root, leaves, palette)
     world = World(palette.capacity)
+    board: set[str] = set()  # the blackboard entries written so far
     failures: list[str] = []
     pending: dict[int, _Guarded] = {}  # Fallbacks whose Action is running
 
@@ -139,6 +162,14 @@ def world_tick(
             elif leaf.guards is not None:  # a guard holds: the Fallback succeeds without acting
                 pending.pop(leaf.guards, None)
             return said
+        reads, writes = _entries(leaf.node, palette.skill(leaf.node.skill or leaf.node.id or ""))
+        unwritten = [k for k in reads if k not in board]
+        if unwritten:
+            failures.append(
+                f"{leaf.path}: {shown_node(leaf.node, skill)} failed: reads the blackboard "
+                f"entry {{{unwritten[0]}}}, which no node has written"
+            )
+            return "FAILURE"
         if skill is not None:
             values = port_values(leaf.node, skill)
             missing = [f for f in skill.requires if not world.holds(f, values)]
@@ -150,6 +181,7 @@ def world_tick(
                 return "FAILURE"
             for fact in skill.effects:
                 world.apply(fact, values)
+        board.update(writes)  # the Action succeeded: its output ports are written
         return "SUCCESS"
 
     ran = tick(

@@ -17,14 +17,14 @@
         </Sequence>
         <Sequence name="Secure the CPU with screws">
           <Push name="Push the CPU" object="CPU"/>
-          <Pick name="Pick up the screws" object="screws"/>
+          <Pick name="Pick up the screws" object="screws" pick_location="{screws_pick_location}"/>
           <Move name="Move the screws to the CPU" object="screws" target="CPU"/>
           <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
       </Sequence>
       <Sequence name="Phase 2">
         <Sequence name="Connect the RAM to the motherboard">
-          <Place name="Place the screws on its place" object="screws" target="its place"/>
+          <Place name="Put the screws back at the pick location" object="screws" target="{screws_pick_location}"/>
           <Pick name="Pick up the RAM" object="RAM"/>
           <Move name="Move the RAM to the motherboard" object="RAM" target="motherboard"/>
           <Place name="Place the RAM on the motherboard" object="RAM" target="motherboard"/>
@@ -32,12 +32,12 @@
         </Sequence>
         <Sequence name="Secure the RAM with screws">
           <Push name="Push the RAM" object="RAM"/>
-          <Pick name="Pick up the screws" object="screws"/>
+          <Pick name="Pick up the screws" object="screws" pick_location="{screws_pick_location}"/>
           <Move name="Move the screws to the RAM" object="screws" target="RAM"/>
           <Rotate name="Rotate the screws" object="screws"/>
         </Sequence>
         <Sequence name="Connect the graphics card to the motherboard">
-          <Place name="Place the screws on its place" object="screws" target="its place"/>
+          <Place name="Put the screws back at the pick location" object="screws" target="{screws_pick_location}"/>
           <Pick name="Pick up the graphics card" object="graphics card"/>
           <Move name="Move the graphics card to the motherboard" object="graphics card" target="motherboard"/>
           <Place name="Place the graphics card on the motherboard" object="graphics card" target="motherboard"/>
@@ -67,6 +67,7 @@
     </Action>
     <Action ID="Pick">
       <input_port name="object">what to pick up</input_port>
+      <output_port name="pick_location">where the object was picked up from</output_port>
     </Action>
     <Action ID="Place">
       <input_port name="object">what to place</input_port>

@@ -4,11 +4,11 @@
     <Sequence name="Make coffee with coffee machine in 5 phases">
       <Sequence name="Phase 1">
         <Sequence name="Fill the water tank with water">
-          <Pick name="Pick up the water" object="water"/>
+          <Pick name="Pick up the water" object="water" pick_location="{water_pick_location}"/>
           <Move name="Move the water to the water tank" object="water" target="water tank"/>
           <Rotate name="Rotate the water" object="water"/>
         </Sequence>
-        <Place name="Place the water on its place" object="water" target="its place"/>
+        <Place name="Put the water back at the pick location" object="water" target="{water_pick_location}"/>
         <Pick name="Pick up the filter" object="filter"/>
         <Place name="Place a filter in the basket" object="filter" target="basket"/>
       </Sequence>
@@ -25,9 +25,9 @@
         </Sequence>
       </Sequence>
       <Sequence name="Phase 3">
-        <Pick name="Pick up the cup" object="cup"/>
+        <Pick name="Pick up the cup" object="cup" pick_location="{cup_pick_location}"/>
         <Sequence name="Add milk to the coffee">
-          <Place name="Place the cup on its place" object="cup" target="its place"/>
+          <Place name="Put the cup back at the pick location" object="cup" target="{cup_pick_location}"/>
           <Pick name="Pick up the milk" object="milk"/>
           <Move name="Move the milk to the coffee" object="milk" target="coffee"/>
           <Drop name="Drop the milk" object="milk"/>
@@ -61,6 +61,7 @@
     </Action>
     <Action ID="Pick">
       <input_port name="object">what to pick up</input_port>
+      <output_port name="pick_location">where the object was picked up from</output_port>
     </Action>
     <Action ID="Place">
       <input_port name="object">what to place</input_port>
