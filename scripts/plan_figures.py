@@ -80,6 +80,10 @@ class Tally:
             self.missing[v.missing.split("(")[0].strip()] += 1
         for c in fixed.changes:
             self.changes[f"{c.change} {c.node.split('(')[0]}"] += 1
+            if c.change == "inserted" and "{" in c.node:  # a put-back at the Pick's location
+                self.changes["put-back at a location its Pick writes"] += 1
+            elif c.change == "inserted" and "its place" in c.node:
+                self.changes["put-back at the default 'its place'"] += 1
         if not found:
             assert fixed.root is tree.root, name  # no violation: the very same tree
             self.untouched_same += 1
