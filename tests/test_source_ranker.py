@@ -137,9 +137,15 @@ def test_the_shipped_ranker_is_what_training_on_the_shipped_kb_gives() -> None:
     from localbt.kb.store import load_kb
     from localbt.training.ranker import train_ranker
 
-    trained = train_ranker()
-    shipped = (REPO / "localbt" / "data" / "source-ranker.json").read_text(encoding="utf-8")
-    assert trained.to_json() == shipped
+    trained = json.loads(train_ranker().to_json())
+    shipped = json.loads((REPO / "localbt" / "data" / "source-ranker.json").read_text("utf-8"))
+    # The sentence encoder's last bits depend on torch's thread count (docs/benchmarks.md), and
+    # gradient descent carries them into the 9th decimal: the weights agree to 1e-6, the rest
+    # (the ids left out, the KB hash, the settings, the figures to 4 decimals) exactly.
+    for name in ("weights", "mean", "scale"):
+        assert trained[name] == pytest.approx(shipped[name], abs=1e-6), name
+        del trained[name], shipped[name]
+    assert trained == shipped
     about = shipped_ranker().about
     assert about["kb_content_hash"] == load_kb(None).content_hash
     assert about["held_out"] == sorted(held_out_ids(list(load_kb(None))))
