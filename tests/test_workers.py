@@ -161,6 +161,10 @@ if __name__ == "__main__":
 """
 
 
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def test_ctrl_c_leaves_a_folder_that_resume_finishes(tmp_path: Path) -> None:
     script = tmp_path / "interrupted.py"
     script.write_text(_INTERRUPTED_RUN.format(tests=str(TESTS)), encoding="utf-8")
@@ -175,6 +179,9 @@ def test_ctrl_c_leaves_a_folder_that_resume_finishes(tmp_path: Path) -> None:
         stderr=subprocess.PIPE,
         text=True,
         start_new_session=True,
+        # A terminal's program takes Ctrl-C by default; a test run started in the background
+        # (``cmd &`` in a script) inherits SIGINT ignored, and so would its child.
+        preexec_fn=_default_sigint,
     )
     assert proc.stderr is not None
     line = proc.stderr.readline()  # the first finished job: "[1/8] j... ok"
