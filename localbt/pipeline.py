@@ -108,11 +108,11 @@ def ranked_sources(
 ) -> list[tuple[TaskTree, float | None]]:
     """``found`` (retrieval's order, best first) with its first ``source_ranker.DEPTH``
     re-ordered by ``ranker`` (default: the shipped one); the scores stay retrieval's."""
-    from localbt.generation.source_ranker import DEPTH, Candidate, shipped_ranker
+    from localbt.generation.source_ranker import DEPTH, Retrieved, shipped_ranker
 
     head = found[:DEPTH]
     views = retriever.view_scores(spec.core, [t.id for t, _ in head])
-    candidates = [Candidate(t, s or 0.0, v) for (t, s), v in zip(head, views)]
+    candidates = [Retrieved(t, s or 0.0, v) for (t, s), v in zip(head, views)]
     order = (ranker or shipped_ranker()).order(spec, candidates)
     return [head[i] for i in order] + found[DEPTH:]
 

@@ -15,7 +15,7 @@ from localbt.errors import UsageError
 from localbt.generation.source_ranker import (
     DEPTH,
     FEATURES,
-    Candidate,
+    Retrieved,
     SourceRanker,
     features,
     load_ranker,
@@ -46,10 +46,10 @@ FOLD_TOWELS = _entry(
 )
 
 
-def _candidates() -> list[Candidate]:
+def _candidates() -> list[Retrieved]:
     return [
-        Candidate(DO_LAUNDRY, 0.8, (0.85, 0.4, 1.0)),
-        Candidate(FOLD_TOWELS, 0.6, (0.6, 0.5, 0.2)),
+        Retrieved(DO_LAUNDRY, 0.8, (0.85, 0.4, 1.0)),
+        Retrieved(FOLD_TOWELS, 0.6, (0.6, 0.5, 0.2)),
     ]
 
 

@@ -70,15 +70,16 @@ def procedure_words(tree: TaskTree) -> frozenset[str]:
 
 
 @dataclass(frozen=True)
-class Candidate:
-    """One retrieved entry, with what retrieval said about it."""
+class Retrieved:
+    """One retrieved entry, with what retrieval said about it (a ranker's candidate; not
+    ``selection.Candidate``, which is a decoded fragment)."""
 
     tree: TaskTree
     score: float
     views: tuple[float, float, float]  # task cosine, body cosine, normalized BM25
 
 
-def features(target: TaskSpec, candidates: Sequence[Candidate]) -> list[list[float]]:
+def features(target: TaskSpec, candidates: Sequence[Retrieved]) -> list[list[float]]:
     """One row of ``FEATURES`` per candidate, in the candidates' (retrieval) order."""
     verb = target.key[0] if target.key else ""
     subject = subject_words(target.core)
@@ -137,7 +138,7 @@ class SourceRanker:
             for row in rows
         ]
 
-    def order(self, target: TaskSpec, candidates: Sequence[Candidate]) -> list[int]:
+    def order(self, target: TaskSpec, candidates: Sequence[Retrieved]) -> list[int]:
         """Candidate positions, best source first; ties keep retrieval's order."""
         ranked = self.order_rows(features(target, candidates[:DEPTH]))
         return ranked + list(range(len(ranked), len(candidates)))

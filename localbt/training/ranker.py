@@ -26,7 +26,7 @@ from localbt.generation.source_ranker import (
     DEPTH,
     FEATURE_VERSION,
     FEATURES,
-    Candidate,
+    Retrieved,
     SourceRanker,
     features,
     procedure_words,
@@ -112,7 +112,7 @@ def build_examples(
         if len(kept) < 2:
             continue  # nothing to choose between
         views = retriever.view_scores(spec.core, [i for i, _ in kept])
-        candidates = [Candidate(kb.get(i), s, v) for (i, s), v in zip(kept, views)]
+        candidates = [Retrieved(kb.get(i), s, v) for (i, s), v in zip(kept, views)]
         rows = features(spec, candidates)
         labels = [coverage_label(words[entry.id], words[i], idf) for i, _ in kept]
         examples.append(
