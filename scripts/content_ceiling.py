@@ -23,7 +23,7 @@ import sys
 
 from localbt.errors import LocalBTError
 from localbt.evaluation.concepts import ConceptTask, coverage, read_concepts
-from localbt.generation.source_ranker import DEPTH
+from localbt.generation.source_ranker import DEPTH, SourceRanker
 from localbt.kb.retrieve import get_retriever
 from localbt.pipeline import ranked_sources
 from localbt.taskspec import parse_task, same_task
@@ -33,17 +33,22 @@ SLACK = 8
 
 
 def neighbour_coverages(
-    task: ConceptTask, depth: int, kb_dir: str | None, ranking: str = "retrieval"
+    task: ConceptTask,
+    depth: int,
+    kb_dir: str | None,
+    ranking: str = "retrieval",
+    ranker: SourceRanker | None = None,
 ) -> list[tuple[str, float]]:
     """(KB task, coverage of its procedure) for the ``depth`` best other entries, in
-    retrieval's order or (``ranking="learned"``) in the pipeline's learned order."""
+    retrieval's order or (``ranking="learned"``) in the pipeline's learned order (``ranker``,
+    default the shipped one)."""
     retriever = get_retriever(kb_dir)
     spec = parse_task(task.task)
     hits = retriever.search(spec.core, max(depth, DEPTH) + SLACK, normalize=False)
     found = [(retriever.kb.get(i), s) for i, s in hits]
     found = [(t, s) for t, s in found if not same_task(t.task, task.task)]
     if ranking == "learned":
-        found = ranked_sources(retriever, spec, found)
+        found = ranked_sources(retriever, spec, found, ranker)
     return [(t.task, coverage(t, task.concepts)) for t, _ in found[:depth]]
 
 

@@ -24,7 +24,7 @@ from localbt.generation.source_ranker import (
 )
 from localbt.taskspec import parse_task
 from localbt.training.holdout import held_out_ids
-from localbt.training.ranker import Example, RankerSettings, coverage_label, fit, word_weights
+from localbt.training.ranker import Example, RankerSettings, fit, procedure_verbs, verb_coverage
 from localbt.tree import TaskTree, three_layer
 
 REPO = Path(__file__).resolve().parents[1]
@@ -63,6 +63,11 @@ def test_the_signals_of_the_same_activity_on_another_object() -> None:
     assert named[0]["subject_overlap"] == 1.0 and named[1]["subject_overlap"] == 0.0  # laundry
     assert named[0]["subject_in_steps"] == 1.0 and named[1]["subject_in_steps"] == 0.0
     assert named[0]["rank"] == 0.0 and named[1]["rank"] == pytest.approx(-1 / DEPTH)
+    # The products: the same verb with the candidate's closeness, zero without the same verb.
+    assert named[1]["same_verb_x_task_cosine"] == pytest.approx(0.6)
+    assert named[1]["same_verb_x_lexical"] == pytest.approx(0.2)
+    assert named[0]["same_verb_x_task_cosine"] == 0.0 and named[0]["same_verb_x_retrieval"] == 0.0
+    assert named[1]["verb_in_steps_x_subject_in_steps"] == 0.0  # folds, but towels, not laundry
 
 
 def _ranker(weights: dict[str, float]) -> SourceRanker:
@@ -105,11 +110,14 @@ def test_a_ranker_file_round_trips_and_bad_files_are_one_line_errors(tmp_path: P
         load_ranker(tmp_path / "missing.json")
 
 
-def test_labels_weigh_rare_words_and_the_fit_learns_the_signal_that_predicts_them() -> None:
-    idf = word_weights([DO_LAUNDRY, FOLD_TOWELS, _entry("Fold shirts", [["Fold the shirt"]], "f")])
-    assert idf["fold"] < idf["towel"]  # in two of three procedures against one
-    assert coverage_label(frozenset({"fold", "towel"}), frozenset({"towel"}), idf) > 0.5
-    assert coverage_label(frozenset(), frozenset({"towel"}), idf) == 0.0
+def test_labels_count_shared_actions_and_the_fit_learns_the_signal_that_predicts_them() -> None:
+    assert procedure_verbs(FOLD_TOWELS) == {"pick", "fold", "stack"}
+    fold_shirts = _entry("Fold shirts", [["Lay the shirt flat", "Fold the shirt"]], "f")
+    # Folding shirts does one of the three things folding towels does; washing does none.
+    assert verb_coverage(procedure_verbs(FOLD_TOWELS), procedure_verbs(fold_shirts)) == 1 / 3
+    assert verb_coverage(procedure_verbs(fold_shirts), procedure_verbs(FOLD_TOWELS)) == 1 / 2
+    assert verb_coverage(procedure_verbs(FOLD_TOWELS), procedure_verbs(DO_LAUNDRY)) == 0.0
+    assert verb_coverage(frozenset(), frozenset({"fold"})) == 0.0
     # Synthetic lists where the candidate with same_verb = 1 always has the better label.
     examples = []
     for k in range(20):

@@ -130,8 +130,9 @@ def train_ranker_cmd(out: Path, kb_dir: Path | None, all_entries: bool, quiet: b
     """Learn which retrieved procedure to adapt from the knowledge base's own entries.
 
     Each entry is a target and retrieval's first candidates for its task (its own task left out)
-    are ranked by how many of the entry's step words their steps hold. Writes OUT and prints
-    the cross-validated mean of that measure for retrieval's first and for the ranker's first.
+    are ranked by how many of the entry's step verbs (its actions) their steps share. Writes OUT
+    and prints the cross-validated mean of that measure for retrieval's first and for the
+    ranker's first.
     """
     force_offline()
     from localbt.files import atomic_write_text
@@ -144,6 +145,6 @@ def train_ranker_cmd(out: Path, kb_dir: Path | None, all_entries: bool, quiet: b
     figures = ranker.about["cross_validated"]
     click.echo(
         f"{out}\t{ranker.about['examples']} targets\t"
-        f"step words covered: retrieval's first {figures['retrieval_first']:.3f}, "
+        f"step verbs shared: retrieval's first {figures['retrieval_first']:.3f}, "
         f"ranker's first {figures['ranker_first']:.3f}, best candidate {figures['best_candidate']:.3f}"
     )

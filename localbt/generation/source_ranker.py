@@ -6,14 +6,15 @@ laundry", "Paint a wall" <- "Wash a painted wall") while a procedure of the same
 few places lower. The ranker re-orders retrieval's first ``DEPTH`` candidates with a linear score
 over signals a task line and a candidate give without any model call (``FEATURES``): the parts
 of the hybrid retrieval score, whether the candidate's task has the target's verb and its steps
-name the target's verb and subject, how much of its steps the other candidates share, and how
-long it is.
+name the target's verb and subject, how much of its steps the other candidates share, how
+long it is, and a few products of the verb signals with the closeness signals (a linear score
+alone cannot say "the same verb counts most when the object is close too").
 
 The weights are learned from the knowledge base itself (``localbt.training.ranker``): every entry
 is a target, its retrieved neighbours (same-task entries left out, as ``--holdout`` leaves them)
-are the candidates, and the better candidate is the one whose steps hold more of the entry's own
-step words. The shipped file (``localbt/data/source-ranker.json``) was trained with every
-evaluation task's entries left out, so the held-out measure stays honest.
+are the candidates, and the better candidate is the one whose steps do more of the entry's own
+actions (its step verbs). The shipped file (``localbt/data/source-ranker.json``) was trained
+with every evaluation task's entries left out, so the held-out measure stays honest.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ from localbt.text import step_words, subject_words
 from localbt.tree import TaskTree
 
 #: Bumped whenever a feature's definition changes: a ranker file of another version is refused.
-FEATURE_VERSION = "source-rank/1"
+FEATURE_VERSION = "source-rank/2"
 FORMAT = "localbt.source-ranker/1"
 #: How many of retrieval's candidates the ranker re-orders (and the scale of the rank feature).
 DEPTH = 10
@@ -52,7 +53,16 @@ FEATURES: tuple[str, ...] = (
     "agreement",  # mean share of the candidate's step words that each other candidate uses
     "log_steps",  # log(1 + number of steps)
     "rank",  # -(retrieval rank) / DEPTH
+    # Products: the same activity weighs more when the candidate is also close in words.
+    "same_verb_x_task_cosine",
+    "same_verb_x_body_cosine",
+    "same_verb_x_lexical",
+    "same_verb_x_subject_in_steps",
+    "same_verb_x_retrieval",
+    "verb_in_steps_x_subject_in_steps",
 )
+#: The products above, as (left, right) feature names.
+_PRODUCTS = tuple(tuple(name.split("_x_")) for name in FEATURES if "_x_" in name)
 
 #: Words too common in steps to say anything about what a procedure covers.
 _FILLER = frozenset("a an the of to and in on with for into from at by onto it its is be".split())
@@ -94,19 +104,19 @@ def features(target: TaskSpec, candidates: Sequence[Retrieved]) -> list[list[flo
             if others
             else 0.0
         )
-        rows.append(
-            [
-                candidate.score,
-                *candidate.views,
-                1.0 if verb and key and key[0] == verb else 0.0,
-                1.0 if verb and verb in own_words else 0.0,
-                len(subject & their_subject) / max(1, len(subject | their_subject)),
-                len(subject & own_words) / max(1, len(subject)),
-                agreement,
-                math.log1p(len(procedure_steps(candidate.tree))),
-                -j / DEPTH,
-            ]
-        )
+        row = [
+            candidate.score,
+            *candidate.views,
+            1.0 if verb and key and key[0] == verb else 0.0,
+            1.0 if verb and verb in own_words else 0.0,
+            len(subject & their_subject) / max(1, len(subject | their_subject)),
+            len(subject & own_words) / max(1, len(subject)),
+            agreement,
+            math.log1p(len(procedure_steps(candidate.tree))),
+            -j / DEPTH,
+        ]
+        named = dict(zip(FEATURES, row))
+        rows.append(row + [named[left] * named[right] for left, right in _PRODUCTS])
     return rows
 
 

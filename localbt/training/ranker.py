@@ -4,10 +4,14 @@ Every entry with a task line is a target; its candidates are what retrieval retu
 the entry's own task left out (as ``--holdout`` leaves it out) and, unless ``all_entries``, every
 entry of an evaluation task left out on both sides (``localbt.training.holdout``), so the
 held-out measure never meets a ranker that saw its tasks. A candidate is as good as the share of
-the target's step words its steps hold, each word weighted by its rarity in the KB (IDF): what a
-procedure covers, not how its task line reads. The weights minimize the cross-entropy between
-the ranker's softmax over a target's candidates and a sharp softmax of those labels (a listwise
-loss), by full-batch gradient descent from zero: no randomness, the same file from the same KB.
+the target's actions (the verbs its steps start with) that the candidate's steps also do: what a
+procedure does, not how its task line reads. An earlier label, the share of the target's step
+words weighted by rarity (IDF), rewarded a procedure for naming the target's object (rare words)
+more than for doing its work (common verbs), and taught the ranker to pick "Cut and serve a
+wedding cake" for "Bake a cake" (docs/retrieval.md, "Source choice"). The weights minimize the
+cross-entropy between the ranker's softmax over a target's candidates and a sharp softmax of
+those labels (a listwise loss), by full-batch gradient descent from zero: no randomness, the
+same file from the same KB.
 
 Cost: one encoder pass per target (about 30 s for the shipped KB) and a few seconds of numpy.
 """
@@ -15,7 +19,6 @@ Cost: one encoder pass per target (about 30 s for the shipped KB) and a few seco
 from __future__ import annotations
 
 import hashlib
-import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -29,9 +32,10 @@ from localbt.generation.source_ranker import (
     Retrieved,
     SourceRanker,
     features,
-    procedure_words,
+    procedure_steps,
 )
 from localbt.taskspec import TaskSpec, parse_task
+from localbt.text import step_parts
 from localbt.training.holdout import held_out_ids
 from localbt.tree import TaskTree
 
@@ -48,8 +52,8 @@ class RankerSettings:
 
     sharpness: float = 0.05
     l2: float = 1e-3
-    #: ``SourceRanker.sure``: the cross-validated figure is 0.2282 with and without it (only 22
-    #: of 1,877 targets have a candidate that close once their own task is left out).
+    #: ``SourceRanker.sure``: the cross-validated figure is 0.3182 with it, 0.3178 without (only
+    #: 22 of 1,877 targets have a candidate that close once their own task is left out).
     sure: float = 0.85
     learning_rate: float = 0.5
     iterations: int = 800
@@ -72,24 +76,14 @@ def _spec(tree: TaskTree) -> TaskSpec | None:
         return None  # an imported summary, not a task line: no target
 
 
-def word_weights(trees: Sequence[TaskTree]) -> dict[str, float]:
-    """IDF of each procedure word over ``trees``: log(N / (1 + trees using it))."""
-    counts: dict[str, int] = {}
-    for tree in trees:
-        for word in procedure_words(tree):
-            counts[word] = counts.get(word, 0) + 1
-    n = len(trees)
-    return {w: math.log(n / (1 + c)) for w, c in counts.items()}
+def procedure_verbs(tree: TaskTree) -> frozenset[str]:
+    """The actions a procedure does: the first word of each of its steps."""
+    return frozenset(v for step in procedure_steps(tree) if (v := step_parts(step).verb))
 
 
-def coverage_label(
-    target: frozenset[str], candidate: frozenset[str], idf: dict[str, float]
-) -> float:
-    """IDF-weighted share of the target's procedure words the candidate's procedure uses."""
-    total = sum(idf.get(w, 0.0) for w in target)
-    if total <= 0:
-        return 0.0
-    return sum(idf.get(w, 0.0) for w in target & candidate) / total
+def verb_coverage(target: frozenset[str], candidate: frozenset[str]) -> float:
+    """Share of the target's step verbs that the candidate's steps use (0 for no verbs)."""
+    return len(target & candidate) / len(target) if target else 0.0
 
 
 def build_examples(
@@ -101,8 +95,7 @@ def build_examples(
     entries = list(kb)
     held = {} if all_entries else held_out_ids(entries)
     usable = [e for e in entries if e.id not in held]
-    idf = word_weights(usable)
-    words = {e.id: procedure_words(e) for e in usable}
+    verbs = {e.id: procedure_verbs(e) for e in usable}
     keys = kb.task_keys
     targets = [(e, spec) for e in usable if (spec := _spec(e)) is not None and spec.key]
     found = retriever.search_many([s.core for _, s in targets], DEPTH + SLACK, normalize=False)
@@ -114,7 +107,7 @@ def build_examples(
         views = retriever.view_scores(spec.core, [i for i, _ in kept])
         candidates = [Retrieved(kb.get(i), s, v) for (i, s), v in zip(kept, views)]
         rows = features(spec, candidates)
-        labels = [coverage_label(words[entry.id], words[i], idf) for i, _ in kept]
+        labels = [verb_coverage(verbs[entry.id], verbs[i]) for i, _ in kept]
         examples.append(
             Example(
                 entry.id, tuple(i for i, _ in kept), tuple(tuple(r) for r in rows), tuple(labels)
