@@ -27,9 +27,29 @@ from localbt.generation.source_ranker import DEPTH, SourceRanker
 from localbt.kb.retrieve import get_retriever
 from localbt.pipeline import ranked_sources
 from localbt.taskspec import parse_task, same_task
+from localbt.tree import TaskTree
 
 #: Retrieval looks this much deeper than the largest k, so that held-out entries leave enough.
 SLACK = 8
+
+
+def held_out_candidates(
+    task: ConceptTask,
+    depth: int,
+    kb_dir: str | None,
+    ranking: str = "retrieval",
+    ranker: SourceRanker | None = None,
+) -> list[TaskTree]:
+    """The ``depth`` best KB entries for ``task`` other than its own, in retrieval's order or
+    (``ranking="learned"``) in the pipeline's learned order (``ranker``, default the shipped one)."""
+    retriever = get_retriever(kb_dir)
+    spec = parse_task(task.task)
+    hits = retriever.search(spec.core, max(depth, DEPTH) + SLACK, normalize=False)
+    found = [(retriever.kb.get(i), s) for i, s in hits]
+    found = [(t, s) for t, s in found if not same_task(t.task, task.task)]
+    if ranking == "learned":
+        found = ranked_sources(retriever, spec, found, ranker)
+    return [t for t, _ in found[:depth]]
 
 
 def neighbour_coverages(
@@ -39,17 +59,11 @@ def neighbour_coverages(
     ranking: str = "retrieval",
     ranker: SourceRanker | None = None,
 ) -> list[tuple[str, float]]:
-    """(KB task, coverage of its procedure) for the ``depth`` best other entries, in
-    retrieval's order or (``ranking="learned"``) in the pipeline's learned order (``ranker``,
-    default the shipped one)."""
-    retriever = get_retriever(kb_dir)
-    spec = parse_task(task.task)
-    hits = retriever.search(spec.core, max(depth, DEPTH) + SLACK, normalize=False)
-    found = [(retriever.kb.get(i), s) for i, s in hits]
-    found = [(t, s) for t, s in found if not same_task(t.task, task.task)]
-    if ranking == "learned":
-        found = ranked_sources(retriever, spec, found, ranker)
-    return [(t.task, coverage(t, task.concepts)) for t, _ in found[:depth]]
+    """(KB task, coverage of its procedure) for ``held_out_candidates``."""
+    return [
+        (t.task, coverage(t, task.concepts))
+        for t in held_out_candidates(task, depth, kb_dir, ranking, ranker)
+    ]
 
 
 def main(argv: list[str] | None = None) -> int:

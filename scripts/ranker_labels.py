@@ -79,12 +79,9 @@ def labels(entries: list[TaskTree]) -> dict[str, Label]:
     pairs = {e.id: step_pairs(e) for e in entries}
     word_idf, verb_idf = idf(words), idf(verbs)
 
-    def share(sets: dict[str, frozenset[tuple[str, str]]]) -> Label:
-        return lambda t, c: len(sets[t] & sets[c]) / len(sets[t]) if sets[t] else 0.0
-
     return {
         "IDF-weighted step words": lambda t, c: weighted_share(words[t], words[c], word_idf),
-        "(verb, object word) pairs": share(pairs),
+        "(verb, object word) pairs": lambda t, c: verb_coverage(pairs[t], pairs[c]),
         "step verbs": lambda t, c: verb_coverage(verbs[t], verbs[c]),
         "half verbs, half IDF words": lambda t, c: (
             0.5 * verb_coverage(verbs[t], verbs[c])
@@ -121,9 +118,8 @@ def main() -> int:
                 )
                 for e in examples
             ]
+            # Zero columns (the products, for the 11-signal rows) keep their zero weights.
             weights, mean, scale = fit(relabelled, settings)
-            if width < len(FEATURES):  # the products' columns were zero: their weights are 0
-                weights = weights[:width] + [0.0] * (len(FEATURES) - width)
             ranker = SourceRanker(tuple(weights), tuple(mean), tuple(scale), {}, settings.sure)
             dev = first_coverage(ranker, None)
             gen = first_coverage(ranker, general)

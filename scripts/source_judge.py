@@ -28,14 +28,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "scripts"))
 
-from content_ceiling import SLACK  # noqa: E402
+from content_ceiling import held_out_candidates  # noqa: E402
 
 from localbt.evaluation.concepts import coverage, read_concepts  # noqa: E402
 from localbt.generation.prompts import one_line, render_phases, source_phases  # noqa: E402
-from localbt.generation.source_ranker import DEPTH  # noqa: E402
-from localbt.kb.retrieve import get_retriever  # noqa: E402
-from localbt.pipeline import ranked_sources  # noqa: E402
-from localbt.taskspec import parse_task, same_task  # noqa: E402
 
 SCORERS = ("ranker", "reverse", "pmi_mean", "pmi_sum", "oracle")
 
@@ -82,16 +78,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first", type=int, default=35, help="also report the first N tasks (dev)")
     args = ap.parse_args(argv)
     scorer = TokenScorer()
-    retriever = get_retriever(None)
-    kb = retriever.kb
     chosen: dict[str, list[float]] = {name: [] for name in SCORERS}
     began = time.monotonic()
     tasks = read_concepts(args.concepts)
     for task in tasks:
-        spec = parse_task(task.task)
-        hits = retriever.search(spec.core, DEPTH + SLACK, normalize=False)
-        found = [(kb.get(i), s) for i, s in hits if not same_task(kb.get(i).task, task.task)]
-        candidates = [tree for tree, _ in ranked_sources(retriever, spec, found)[: args.k]]
+        candidates = held_out_candidates(task, args.k, None, "learned")
         covered = [coverage(tree, task.concepts) for tree in candidates]
         scores: dict[str, list[float]] = {"reverse": [], "pmi_mean": [], "pmi_sum": []}
         for tree in candidates:

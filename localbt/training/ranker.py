@@ -22,7 +22,7 @@ import hashlib
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from localbt.errors import KBError, LocalBTError
 from localbt.generation.source_ranker import (
@@ -38,6 +38,8 @@ from localbt.taskspec import TaskSpec, parse_task
 from localbt.text import step_parts
 from localbt.training.holdout import held_out_ids
 from localbt.tree import TaskTree
+
+Item = TypeVar("Item")
 
 #: Retrieval looks this much deeper than ``DEPTH``, so that left-out entries leave enough.
 SLACK = 12
@@ -81,8 +83,9 @@ def procedure_verbs(tree: TaskTree) -> frozenset[str]:
     return frozenset(v for step in procedure_steps(tree) if (v := step_parts(step).verb))
 
 
-def verb_coverage(target: frozenset[str], candidate: frozenset[str]) -> float:
-    """Share of the target's step verbs that the candidate's steps use (0 for no verbs)."""
+def verb_coverage(target: frozenset[Item], candidate: frozenset[Item]) -> float:
+    """Share of the target's step verbs that the candidate's steps use (0 for no verbs); any
+    other items of a procedure are shared the same way."""
     return len(target & candidate) / len(target) if target else 0.0
 
 
