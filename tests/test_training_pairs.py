@@ -156,3 +156,16 @@ def test_settings_read_back_from_an_adapters_metadata() -> None:
     assert TrainSettings.from_dict(s.as_dict()) == s
     older = {k: v for k, v in s.as_dict().items() if k != "precision"}
     assert TrainSettings.from_dict(older).precision == TrainSettings().precision
+
+
+def test_training_takes_the_plain_model_under_the_default_preset() -> None:
+    """The default preset carries the shipped adapter; a new adapter trains on the model under
+    it (replacing, not stacking), and a plain model is its own."""
+    from localbt.llm import presets
+    from localbt.training.trainer import plain_model
+
+    default = presets.resolve(None)
+    assert default.adapter is not None
+    under = plain_model(default)
+    assert under.name == "gemma-3-270m" and under.adapter is None
+    assert under.path == default.path and plain_model(under) is under

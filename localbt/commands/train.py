@@ -54,7 +54,8 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
     "--model",
     default=None,
     metavar="NAME|PATH",
-    help="Base model: a completion preset or .gguf (default: the default preset).",
+    help="Base model: a completion preset or .gguf (default: the model under the default "
+    "preset's adapter).",
 )
 @kb_option
 @click.option(

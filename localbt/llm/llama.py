@@ -4,7 +4,10 @@ The weights are loaded once per decoder (``presets.load_decoder`` keeps one deco
 The context is sized from the prompt plus the answer's bound: it starts at ``MIN_CTX`` and the
 model is re-created with a larger context only when a request needs one. Every call starts from
 an empty KV cache, so an answer never depends on what was decoded before it (same prompt, same
-bytes, whatever the call order).
+bytes, whatever the call order). Keeping a prompt prefix from an earlier call would not be: the
+bits of llama.cpp's CPU logits depend on how a prompt is cut into batches
+(docs/benchmarks.md, "Prompt-prefix reuse"). A LoRA adapter loaded with the model can be
+switched off and on between calls (``set_adapter``), with no reload.
 
 The decode loop itself lives in ``_decode`` alone: it uses ``localbt.llm.fastdecode.greedy_decode``
 (``LOCALBT_DECODE=llama`` forces llama-cpp-python's own ``create_completion``, the reference the
@@ -86,6 +89,8 @@ class LlamaDecoder(Decoder):
         self.path = path
         #: A GGUF LoRA adapter applied on top of the weights (``localbt train`` writes them).
         self.adapter = Path(adapter) if adapter is not None else None
+        #: Whether the adapter applies to the next call (``set_adapter``); on when loaded.
+        self._adapter_on = self.adapter is not None
         self.model_id = model_id or path.stem
         self.prompt_style = prompt_style
         self.threads = threads if threads is not None else config.threads()
@@ -133,6 +138,8 @@ class LlamaDecoder(Decoder):
             ) from exc
         self._llama = llama
         _OPEN.add(self)
+        if self.adapter is not None and not self._adapter_on:
+            self._switch_adapter(False)  # a grown context keeps the adapter's state
         self._n_ctx = llama.n_ctx()
         self._n_ctx_train = LlamaInternals(llama).n_ctx_train()
         if self.prompt_style == "chat" and self._chat is None:
@@ -167,6 +174,22 @@ class LlamaDecoder(Decoder):
         size = min(max(MIN_CTX, -(-needed // CTX_STEP) * CTX_STEP), limit)
         if size > self._n_ctx:
             self._load(size)
+
+    # --- the adapter ---------------------------------------------------------------------------
+
+    def adapter_active(self) -> bool | None:
+        return None if self.adapter is None else self._adapter_on
+
+    def set_adapter(self, active: bool) -> None:
+        if self.adapter is None or active == self._adapter_on:
+            return
+        self._switch_adapter(active)
+        self._adapter_on = active
+
+    def _switch_adapter(self, active: bool) -> None:
+        if not LlamaInternals(self._llama).apply_adapter(active):
+            state = "on" if active else "off"
+            raise ModelError(f"llama.cpp cannot switch the adapter {self.adapter} {state}")
 
     # --- prompting ---------------------------------------------------------------------------
 

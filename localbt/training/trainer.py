@@ -23,12 +23,15 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from localbt import config
 from localbt.errors import ModelError, UsageError
 from localbt.files import atomic_write_text
 from localbt.training.settings import TrainSettings
+
+if TYPE_CHECKING:
+    from localbt.llm.presets import ModelFile
 
 ProgressHook = Callable[[str], None]
 #: With the pipeline's best-of-k and holdout margin, retrieval this deep always leaves
@@ -125,6 +128,22 @@ def _save_checkpoint(
     os.replace(tmp, path)
 
 
+def plain_model(model: ModelFile) -> ModelFile:
+    """The model an adapter is trained on: ``model`` itself, or, when it already carries an
+    adapter (the default preset, ``gemma-3-270m-kb``, does), the plain model under it. A new
+    adapter replaces the old one, it is not stacked on it."""
+    from localbt.llm import presets
+
+    if model.adapter is None:
+        return model
+    under = model.preset.base if model.preset is not None and model.preset.base else None
+    if under is None and model.preset is not None:
+        under = model.preset.name  # an adapter file in models/: its base preset
+    if under is None:
+        raise UsageError(f"model {model.name}: cannot tell the plain model under its adapter")
+    return presets.resolve(under)
+
+
 def train(
     out: str | os.PathLike[str],
     *,
@@ -152,7 +171,7 @@ def train(
     out_path = Path(out)
     if out_path.suffix != ".gguf":
         raise UsageError(f"adapter file {out_path} must end with .gguf")
-    base = presets.resolve(model)
+    base = plain_model(presets.resolve(model))
     if base.prompting != "completion":
         raise UsageError(
             f"model {base.name} is prompted through a chat template; training covers completion "
