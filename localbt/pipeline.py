@@ -377,7 +377,9 @@ class Pipeline:
     ) -> tuple[TaskTree, TaskTree, list[dict[str, Any]]]:
         """One fragment per source, the best kept. A candidate whose decode fails raises its
         ``DecodeError`` and so fails the task: the other candidates are not a silent fallback,
-        so what is measured (``localbt eval``) is what a user gets."""
+        so what is measured (``localbt eval``) is what a user gets. The decoder's adapter is
+        left as the chosen source wants it (``GenerationSettings.adapter_for``), for the
+        expansion calls that follow."""
         own = frozenset(self._kb().entries_of(spec))
         sources, neighbours = self._sources(spec, source, own)
         if source is None and self.reuse_same_task and sources[0][0].id in own:
@@ -389,20 +391,23 @@ class Pipeline:
                         f"the knowledge base holds this task ({sources[0][0].id}): "
                         "its steps are used as they are"
                     )
+                self.decoder.set_adapter(self.settings.adapter_for(sources[0][1]))
                 return reused, sources[0][0], []
-        fragments = [
-            generate_fragment(
-                spec,
-                src,
-                self.decoder,
-                phases=phases,
-                settings=self.settings,
-                score=score,
-                neighbours=neighbours,
-                own_source=src.id in own,
+        fragments = []
+        for src, score in sources:
+            self.decoder.set_adapter(self.settings.adapter_for(score))
+            fragments.append(
+                generate_fragment(
+                    spec,
+                    src,
+                    self.decoder,
+                    phases=phases,
+                    settings=self.settings,
+                    score=score,
+                    neighbours=neighbours,
+                    own_source=src.id in own,
+                )
             )
-            for src, score in sources
-        ]
         if len(fragments) == 1:
             self._note_adapted(sources[0], source, own)
             return fragments[0], sources[0][0], []
@@ -419,6 +424,7 @@ class Pipeline:
         chosen = ranked.best.tree
         chosen = replace(chosen, extra={**chosen.extra, "candidates": candidates})
         self._note_adapted(sources[ranked.index], source, own)
+        self.decoder.set_adapter(self.settings.adapter_for(sources[ranked.index][1]))
         return chosen, sources[ranked.index][0], candidates
 
     def _note_adapted(

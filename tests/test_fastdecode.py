@@ -2,8 +2,8 @@
 
 Both packaged models, real llama.cpp: Phase-Step grammars (fixed and ranged phase counts), a verb
 whitelist grammar, free text, stop strings and non-default penalties. Each case decodes the same
-tokens from an empty cache through both paths and compares tokens, text and finish reason; one
-case also checks that reusing an evaluated prompt prefix leaves the answer unchanged.
+tokens from an empty cache through both paths and compares tokens, text and finish reason. (The
+decoder's reuse of a prompt's first batch across calls is tested in tests/test_llama_prefix.py.)
 """
 
 from __future__ import annotations
@@ -92,25 +92,6 @@ def test_fast_path_matches_create_completion(packaged_decoder, kb) -> None:  # t
             rejected += stats["rejected"]
     # The fallback (mask the whole vocabulary) ran: the comparison covered both branches.
     assert rejected > 0
-
-
-def test_prefix_reuse_keeps_the_answer(packaged_decoder, kb) -> None:  # type: ignore[no-untyped-def]
-    """Decoding B right after A (same source part) reuses A's prefix and answers as if fresh."""
-    from localbt.llm.fastdecode import greedy_decode
-
-    llama = packaged_decoder._llama
-    wheel = kb.get("wheel-assembly")
-    grammar = build_gbnf(GrammarSpec.exact(1, (1, 3), max_step_words=6))
-    first = _prompt_tokens(packaged_decoder, phase_step_prompt(wheel, expansion_target("Insert screws")))
-    second = _prompt_tokens(packaged_decoder, phase_step_prompt(wheel, expansion_target("Lift the car")))
-    fresh = _fast(llama, second, grammar, 32, [], PENALTIES)
-
-    llama.reset()
-    greedy_decode(llama, first, grammar, 32, [], **PENALTIES)
-    stats: dict[str, int] = {}
-    out, text, finish = greedy_decode(llama, second, grammar, 32, [], stats=stats, **PENALTIES)
-    assert stats["prompt_evaluated"] < len(second)  # the shared source part was not re-evaluated
-    assert (len(out), text, finish) == fresh
 
 
 def test_bad_grammar_is_a_decode_error(smollm) -> None:  # type: ignore[no-untyped-def]

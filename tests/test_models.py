@@ -33,7 +33,7 @@ def test_registry_has_both_presets_with_fields() -> None:
     assert names["smollm2-135m"].prompting == "chat"
     for p in names.values():
         assert len(p.sha256) == 64 and p.licence and p.package and p.file
-    assert models.default_name() == "gemma-3-270m"
+    assert models.default_name() == "gemma-3-270m-kb"  # base plus the shipped adapter
 
 
 def test_unknown_model_is_one_line(tmp_models: Path) -> None:

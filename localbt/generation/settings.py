@@ -63,6 +63,17 @@ class GenerationSettings:
     guard_retries: int = 6
     #: Refusals in one answer before every later step is kept (None: only ``guard_retries``).
     guard_answer_retries: int | None = None
+    #: A model with a trained LoRA adapter (``localbt train``) decodes with it only when the
+    #: source's retrieval similarity is below this. The adapter learned to rewrite another
+    #: task's procedure into the target's; a closer source is the target in other words, and the
+    #: base model keeps it better ("Vacuum the living room" <- "Vacuum the floor": 0.20 with the
+    #: adapter, 1.00 without; docs/evaluation.md). None: the adapter decodes every call. A
+    #: source named with ``source=`` has no similarity: the adapter decodes it.
+    adapter_below: float | None = 0.65
+
+    def adapter_for(self, similarity: float | None) -> bool:
+        """Whether a trained adapter should decode a source of this retrieval similarity."""
+        return self.adapter_below is None or similarity is None or similarity < self.adapter_below
 
     def sampling(self) -> Sampling:
         return Sampling(

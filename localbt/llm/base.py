@@ -67,11 +67,16 @@ class CallRecord:
     refused: list[str] = field(default_factory=list)
     #: Tokens decoded for the refused steps and thrown away (the time a refusal costs).
     refused_tokens: int = 0
+    #: Whether the decoder's LoRA adapter was on for this call; None: the decoder has none.
+    adapter: bool | None = None
 
     def to_json(self) -> dict[str, Any]:
-        """A JSON-ready dict; the grammar text itself is left out (its sha256 identifies it)."""
+        """A JSON-ready dict; the grammar text itself is left out (its sha256 identifies it),
+        and so is ``adapter`` for a decoder without one (plain models' records keep their bytes)."""
         data = asdict(self)
         data.pop("grammar", None)
+        if self.adapter is None:
+            data.pop("adapter")
         data["seconds"] = round(self.seconds, 4)
         return data
 
@@ -146,6 +151,16 @@ class Decoder(ABC):
     def _complete(self, request: Request) -> Completion:
         """The backend's answer to ``request``, returned through ``_record``."""
 
+    def adapter_active(self) -> bool | None:
+        """Whether the LoRA adapter applies to the next call; None: this decoder has none."""
+        return None
+
+    def set_adapter(self, active: bool) -> None:
+        """Switch the decoder's LoRA adapter on or off for the calls that follow (the pipeline
+        keeps close sources to the base model: ``GenerationSettings.adapter_below``). A decoder
+        without an adapter has nothing to switch."""
+        return None
+
     def _record(
         self,
         request: Request,
@@ -174,6 +189,7 @@ class Decoder(ABC):
             grammar=request.grammar,
             refused=list(refused),
             refused_tokens=refused_tokens,
+            adapter=self.adapter_active(),
         )
         self.calls.append(record)
         if self.on_call is not None:

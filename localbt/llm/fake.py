@@ -38,9 +38,13 @@ class FakeDecoder(Decoder):
         *,
         model_id: str = "fake",
         prompt_style: str = "completion",
+        adapter: bool = False,
     ) -> None:
+        """``adapter``: behave as a model with a LoRA adapter, on at first, that ``set_adapter``
+        switches (each call's record says which; the answers do not change)."""
         self.model_id = model_id
         self.prompt_style = prompt_style
+        self._adapter_on: bool | None = True if adapter else None
         self.calls: list[CallRecord] = []
         self._fn: Callable[[str], str] | None = None
         self._queue: deque[str] = deque()
@@ -48,6 +52,13 @@ class FakeDecoder(Decoder):
             self._fn = responses
         else:
             self._queue.extend(responses)
+
+    def adapter_active(self) -> bool | None:
+        return self._adapter_on
+
+    def set_adapter(self, active: bool) -> None:
+        if self._adapter_on is not None:
+            self._adapter_on = active
 
     def enqueue(self, text: str) -> None:
         """Add one scripted answer; answers are used first in, first out."""

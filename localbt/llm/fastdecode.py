@@ -54,7 +54,10 @@ def _reuse_prefix(internals: LlamaInternals, tokens: list[int]) -> list[int]:
     """Keep the evaluated prefix shared with ``tokens``; return the tokens still to evaluate.
 
     Mirrors ``Llama.generate`` (0.3.36) so that the KV state, and so every logit, is exactly
-    the one ``create_completion`` would see after the same sequence of calls.
+    the one ``create_completion`` would see after the same sequence of calls. A prefix kept
+    this way was evaluated in other batches than a fresh evaluation would use, and llama.cpp's
+    CPU logits depend on the batches; ``localbt.llm.llama`` therefore leaves in the cache only
+    a prompt's own first batch (its module doc).
     """
     llama = internals.llama
     if llama.n_tokens > 0:

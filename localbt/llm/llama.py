@@ -2,9 +2,18 @@
 
 The weights are loaded once per decoder (``presets.load_decoder`` keeps one decoder per process).
 The context is sized from the prompt plus the answer's bound: it starts at ``MIN_CTX`` and the
-model is re-created with a larger context only when a request needs one. Every call starts from
-an empty KV cache, so an answer never depends on what was decoded before it (same prompt, same
-bytes, whatever the call order).
+model is re-created with a larger context only when a request needs one.
+
+A prompt is evaluated in two batches, always: everything up to its last blank line (the source
+procedure, which a job's Phase-Step call and all its expansion calls share, and so do jobs
+adapted from the same source), then the rest (the target's lines). llama.cpp's CPU kernels give
+a token's logits bits that depend on how the batches were cut (measured: 21 of 52 cuts of one
+prompt changed the last logits, by up to 0.84), so the cut is a function of the prompt alone;
+then a first batch kept in the KV cache from an earlier call is exactly the batch this call
+would evaluate, and reusing it changes no answer, whatever the call order
+(``tests/test_llama_prefix.py``; ``reuse_prefix=False`` evaluates both batches every call, with
+the same bytes out). A LoRA adapter loaded with the model can be switched off and on between
+calls (``set_adapter``); a switch empties the cache, which the other weights computed.
 
 The decode loop itself lives in ``_decode`` alone: it uses ``localbt.llm.fastdecode.greedy_decode``
 (``LOCALBT_DECODE=llama`` forces llama-cpp-python's own ``create_completion``, the reference the
@@ -75,6 +84,7 @@ class LlamaDecoder(Decoder):
         sampling: Sampling | None = None,
         seed: int = config.SEED,
         adapter: str | os.PathLike[str] | None = None,
+        reuse_prefix: bool = True,
     ) -> None:
         path = Path(model_path)
         if not path.is_file():
@@ -86,6 +96,15 @@ class LlamaDecoder(Decoder):
         self.path = path
         #: A GGUF LoRA adapter applied on top of the weights (``localbt train`` writes them).
         self.adapter = Path(adapter) if adapter is not None else None
+        #: Whether the adapter applies to the next call (``set_adapter``); on when loaded.
+        self._adapter_on = self.adapter is not None
+        #: Keep the first batch of a prompt (module doc) for the next call that starts with it.
+        self.reuse_prefix = reuse_prefix
+        #: The tokens of the first batch whose KV the cache holds at positions 0.. (or none).
+        self._cached_prefix: tuple[int, ...] = ()
+        #: Prompt tokens evaluated and prompt tokens sent, over every call (what reuse saved).
+        self.prompt_tokens_evaluated = 0
+        self.prompt_tokens_sent = 0
         self.model_id = model_id or path.stem
         self.prompt_style = prompt_style
         self.threads = threads if threads is not None else config.threads()
@@ -112,6 +131,7 @@ class LlamaDecoder(Decoder):
         except ImportError as exc:  # pragma: no cover - set-up problem
             raise ModelError(f"llama-cpp-python is missing ({exc}); run `make setup`") from exc
         self._llama = None  # free the old context first
+        self._cached_prefix = ()
         try:
             with _quiet_stderr():
                 llama = llama_cpp.Llama(
@@ -133,6 +153,8 @@ class LlamaDecoder(Decoder):
             ) from exc
         self._llama = llama
         _OPEN.add(self)
+        if self.adapter is not None and not self._adapter_on:
+            self._switch_adapter(False)  # a grown context keeps the adapter's state
         self._n_ctx = llama.n_ctx()
         self._n_ctx_train = LlamaInternals(llama).n_ctx_train()
         if self.prompt_style == "chat" and self._chat is None:
@@ -168,6 +190,23 @@ class LlamaDecoder(Decoder):
         if size > self._n_ctx:
             self._load(size)
 
+    # --- the adapter ---------------------------------------------------------------------------
+
+    def adapter_active(self) -> bool | None:
+        return None if self.adapter is None else self._adapter_on
+
+    def set_adapter(self, active: bool) -> None:
+        if self.adapter is None or active == self._adapter_on:
+            return
+        self._switch_adapter(active)
+        self._adapter_on = active
+
+    def _switch_adapter(self, active: bool) -> None:
+        if not LlamaInternals(self._llama).apply_adapter(active):
+            state = "on" if active else "off"
+            raise ModelError(f"llama.cpp cannot switch the adapter {self.adapter} {state}")
+        self._forget_cache()  # the cache holds what the other weights computed
+
     # --- prompting ---------------------------------------------------------------------------
 
     def format_prompt(self, prompt: str) -> str:
@@ -202,10 +241,15 @@ class LlamaDecoder(Decoder):
                 )
         start = time.perf_counter()
         stats: dict[str, int] = {}
+        first = self._first_batch(tokens, text_in)
         n_out, text, finish = self._decode(
-            tokens, request.grammar, budget, request.stop, sampling, request.guard, stats
+            tokens, request.grammar, budget, request.stop, sampling, request.guard, stats, first
         )
         seconds = time.perf_counter() - start
+        self.prompt_tokens_sent += len(tokens)
+        self.prompt_tokens_evaluated += stats.get("prefix_evaluated", 0) + stats.get(
+            "prompt_evaluated", len(tokens)
+        )
         completion = Completion(text, len(tokens), n_out, seconds=seconds, finish_reason=finish)
         refused = getattr(request.guard, "refused", ())
         return self._record(
@@ -227,6 +271,39 @@ class LlamaDecoder(Decoder):
         self.check_grammar(grammar)
         return LlamaGrammar.from_string(grammar, verbose=False)
 
+    def _first_batch(self, tokens: list[int], text: str) -> int:
+        """How many of ``tokens`` (the prompt ``text``) make its first batch: the tokens of the
+        text up to its last blank line, when they begin ``tokens`` (0: one batch)."""
+        cut = text.rfind("\n\n")
+        if cut <= 0:
+            return 0
+        head = self.tokenize(text[: cut + 2])
+        return len(head) if 0 < len(head) < len(tokens) and tokens[: len(head)] == head else 0
+
+    def _evaluate_prefix(self, tokens: list[int], n: int, stats: dict[str, int]) -> None:
+        """Leave the cache holding exactly the prompt's first batch (``n`` tokens): kept from
+        an earlier call when it is the same batch, else evaluated now. The decode loop
+        evaluates the rest."""
+        llama = self._llama
+        internals = LlamaInternals(llama)
+        head = tuple(tokens[:n])
+        reuse = self.reuse_prefix and n > 0 and head == self._cached_prefix and llama.n_tokens >= n
+        if reuse and internals.drop_kv_from(n):
+            llama.n_tokens = n
+            internals.mark_logits_stale()
+            stats["prefix_reused"] = n
+            return
+        llama.reset()
+        self._cached_prefix = ()
+        if n:
+            llama.eval(list(head))
+            self._cached_prefix = head
+            stats["prefix_evaluated"] = n
+
+    def _forget_cache(self) -> None:
+        self._llama.reset()
+        self._cached_prefix = ()
+
     def _decode(
         self,
         tokens: list[int],
@@ -236,27 +313,36 @@ class LlamaDecoder(Decoder):
         sampling: Sampling,
         guard: LineGuard | None = None,
         stats: dict[str, int] | None = None,
+        first_batch: int = 0,
     ) -> tuple[int, str, str]:
-        """The one decode loop: greedy from an empty cache. Returns (tokens out, text, finish).
+        """The one decode loop: greedy, the prompt in two batches, the first ``first_batch``
+        tokens kept from an earlier call when they are the same (module doc). Returns
+        (tokens out, text, finish).
 
         ``guard`` works on the fast path only; ``LOCALBT_DECODE=llama`` (llama-cpp-python's
-        own loop, kept as the reference) decodes without it."""
+        own loop, kept as the reference) decodes without it, from an empty cache, the prompt in
+        one batch."""
         llama = self._llama
-        llama.reset()
         if os.environ.get(DECODE_ENV, "auto") != "llama":
-            out, text, finish = greedy_decode(
-                llama,
-                tokens,
-                grammar,
-                max_tokens,
-                stop,
-                frequency_penalty=sampling.frequency_penalty,
-                presence_penalty=sampling.presence_penalty,
-                repeat_penalty=sampling.repeat_penalty,
-                stats=stats,
-                guard=guard,
-            )
+            try:
+                self._evaluate_prefix(tokens, first_batch, stats if stats is not None else {})
+                out, text, finish = greedy_decode(
+                    llama,
+                    tokens,
+                    grammar,
+                    max_tokens,
+                    stop,
+                    frequency_penalty=sampling.frequency_penalty,
+                    presence_penalty=sampling.presence_penalty,
+                    repeat_penalty=sampling.repeat_penalty,
+                    stats=stats,
+                    guard=guard,
+                )
+            except BaseException:
+                self._forget_cache()  # a call cut short leaves no half-known cache behind
+                raise
             return len(out), text, finish
+        self._forget_cache()
         compiled = self._compile(grammar) if grammar is not None else None
         # Every sampling parameter is set: create_completion's defaults sample at 0.8 and cut
         # with top-k/top-p/min-p; at temperature 0 the choice is the arg-max either way.

@@ -110,3 +110,22 @@ class LlamaInternals:
 
         ``Llama.n_tokens`` is left alone: the caller sets it (it is public)."""
         return bool(self.llama._ctx.kv_cache_seq_rm(-1, n_past, -1))
+
+    # --- the LoRA adapter ``Llama(lora_path=...)`` loaded ----------------------------------------
+
+    def apply_adapter(self, on: bool) -> bool:
+        """Apply the loaded adapter (at ``Llama.lora_scale``) or no adapter to the context; False
+        when llama.cpp refuses, or when ``on`` asks for an adapter the model was loaded without.
+
+        The KV cache still holds what the other weights computed: the caller resets it."""
+        import llama_cpp
+
+        ctx = self.llama._ctx.ctx
+        adapter = self.llama._lora_adapter
+        if not on:
+            return int(llama_cpp.llama_set_adapters_lora(ctx, None, 0, None)) == 0
+        if adapter is None:
+            return False
+        adapters = (llama_cpp.llama_adapter_lora_p_ctypes * 1)(adapter)
+        scales = (ctypes.c_float * 1)(self.llama.lora_scale)
+        return int(llama_cpp.llama_set_adapters_lora(ctx, adapters, 1, scales)) == 0
