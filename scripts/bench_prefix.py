@@ -82,13 +82,14 @@ def prompt_share(tasks: list[str]) -> None:
     )
 
 
-def count_cuts(prompts_of: list[str]) -> None:
+def count_cuts(tasks: list[str]) -> None:
+    """Each task's Phase-Step prompt cut at every place: how many cuts change the last logits."""
     import numpy as np
 
     decoder = presets.load_decoder(None)
     pipeline = Pipeline(decoder=decoder, holdout=True)
     prompts = []
-    for task in prompts_of:
+    for task in tasks:
         prompts.append(pipeline.fragment(task).calls[0].prompt)
         pipeline.forget_calls()
     decoder.set_adapter(False)  # the base model's logits
