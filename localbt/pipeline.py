@@ -275,6 +275,7 @@ class Pipeline:
             # The task already restricts the verbs: its fragment is built from them.
             strategy = "none"
 
+        chosen_score = fragment.source.score if fragment.source is not None else None
         built = construct(
             fragment,
             source=source_tree,
@@ -282,7 +283,7 @@ class Pipeline:
             profile=robot,
             strategy=strategy,
             steps=EXPANSION_STEPS,
-            settings=self.settings,
+            settings=self.settings.for_source(chosen_score),
         )
         calls = list(self.decoder.calls[first_call:])
         plan = plan_check.review(built.tree.root, built.palette, fix=repair is not False)
@@ -402,7 +403,7 @@ class Pipeline:
                     src,
                     self.decoder,
                     phases=phases,
-                    settings=self.settings,
+                    settings=self.settings.for_source(score),
                     score=score,
                     neighbours=neighbours,
                     own_source=src.id in own,

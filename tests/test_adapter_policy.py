@@ -56,3 +56,45 @@ def test_a_named_source_is_adapted_with_the_adapter(encoder) -> None:  # type: i
     decoder.set_adapter(False)
     found = Pipeline(decoder=decoder).fragment("Desktop assembly", source="wheel-assembly")
     assert found.calls[0].adapter is True
+
+
+def test_subject_refusal_is_for_far_sources_only() -> None:
+    settings = GenerationSettings()
+    assert settings.for_source(0.30).refuse_source_subject
+    assert settings.for_source(None).refuse_source_subject  # a named source: refused
+    assert not settings.for_source(settings.subject_refusal_below or 0.0).refuse_source_subject
+    assert GenerationSettings(subject_refusal_below=None).for_source(0.99).refuse_source_subject
+    off = GenerationSettings(refuse_source_subject=False)
+    assert off.for_source(0.30) is off
+
+
+class _GuardSpy(FakeDecoder):
+    """A scripted decoder that keeps the step guard each call was given."""
+
+    def __init__(self, *args, **kwargs) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(*args, **kwargs)
+        self.guards: list[object] = []
+
+    def complete(self, prompt, **kwargs):  # type: ignore[no-untyped-def]
+        self.guards.append(kwargs.get("guard"))
+        return super().complete(prompt, **kwargs)
+
+
+@pytest.mark.encoder
+@pytest.mark.parametrize("below", [0.65, None])
+def test_a_close_source_keeps_its_own_words(encoder, below) -> None:  # type: ignore[no-untyped-def]
+    """The held-out "Replace a light bulb" retrieves "Replace a headlight bulb" (similarity above
+    0.65): under the default no call of the job refuses "headlight"; with the refusal at every
+    similarity, the Phase-Step call does."""
+    decoder = _GuardSpy(lambda prompt: ANSWER)
+    settings = GenerationSettings(subject_refusal_below=below)
+    found = Pipeline(decoder=decoder, holdout=True, settings=settings).generate(
+        "Replace a light bulb"
+    )
+    assert found.fragment.source is not None and (found.fragment.source.score or 0) >= 0.65
+    foreign = [getattr(g, "foreign_words", frozenset()) for g in decoder.guards]
+    assert len(foreign) == len(found.calls) >= 1
+    if below is None:
+        assert "headlight" in foreign[0]
+    else:
+        assert not any(foreign), foreign

@@ -75,6 +75,20 @@ def test_spec_from_source_shape_and_exact_counts() -> None:
     assert fixed.phases == (1, 2) and fixed.steps == (3, 3)
 
 
+def test_source_shape_keeps_each_phase_as_long_as_the_sources() -> None:
+    """``source_shape``: the grammar asks phase i for exactly the source's phase i length; an
+    asked-for phase count or step range still wins, and the plain spec carries no shape."""
+    lengths = tuple(len(p) for p in phases_of(WHEEL.root))
+    assert len(set(lengths)) > 1  # the fixture's phases differ, or the test shows nothing
+    shaped = spec_for(parse_task("Desktop assembly"), WHEEL, GenerationSettings(source_shape=True))
+    assert shaped.shape == lengths and shaped.phases == (len(lengths), len(lengths))
+    assert spec_for(parse_task("Desktop assembly"), WHEEL).shape == ()
+    asked = spec_for(parse_task("Desktop assembly in 2 phases"), WHEEL, GenerationSettings(source_shape=True))
+    assert asked.shape == () and asked.phases == (2, 2)
+    fixed = GenerationSettings(source_shape=True, steps=(3, 3))
+    assert spec_for(parse_task("Desktop assembly"), WHEEL, fixed).shape == ()
+
+
 def test_truncated_answer_keeps_complete_prefix_and_says_so() -> None:
     fake = FakeDecoder(["Phase 1.\nStep 1. Pick the cup;\nStep 2. Place the cup.\nPhase 2.\nStep 1. Wipe the"])
     tree = generate_fragment(parse_task("Table setting"), WHEEL, fake)

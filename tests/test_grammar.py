@@ -193,6 +193,34 @@ def test_longest_answer_is_admitted() -> None:
     assert admits(build_gbnf(spec), _longest_answer(spec))
 
 
+def test_shape_gives_each_phase_its_own_exact_step_count() -> None:
+    """The source's phase lengths (3, 1, 2) exactly: no phase borrows or lends a step."""
+    g = build_gbnf(GrammarSpec(phases=(3, 3), steps=(1, 3), max_step_words=3, shape=(3, 1, 2)))
+    a, b, c = "Step 1. Cut it;\nStep 2. Wipe it;\nStep 3. Dry it.\n", "Step 1. Wipe.\n", (
+        "Step 1. Pick it;\nStep 2. Place it.\n"
+    )
+    assert admits(g, f"Phase 1.\n{a}Phase 2.\n{b}Phase 3.\n{c}")
+    assert not admits(g, f"Phase 1.\n{c}Phase 2.\n{b}Phase 3.\n{a}")  # lengths swapped
+    assert not admits(g, f"Phase 1.\n{a}Phase 2.\n{c}Phase 3.\n{c}")
+    assert not admits(g, f"Phase 1.\n{a}Phase 2.\n{b}")  # a phase missing
+    assert max_tokens(GrammarSpec(phases=(3, 3), steps=(1, 3), shape=(3, 1, 2))) > len(
+        _longest_answer(GrammarSpec(phases=(3, 3), steps=(3, 3)))
+    )
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"phases": (2, 3), "steps": (1, 3), "shape": (3, 1)},  # phase count not exact
+        {"phases": (2, 2), "steps": (2, 3), "shape": (3, 1)},  # a count outside the range
+        {"phases": (3, 3), "steps": (1, 3), "shape": (3, 1)},  # shape shorter than phases
+    ],
+)
+def test_shapes_that_do_not_fit_are_refused(kwargs: dict) -> None:
+    with pytest.raises(UsageError, match="shape"):
+        GrammarSpec(**kwargs)
+
+
 BANNED = GrammarSpec(
     phases=(1, 1), steps=(1, 2), max_step_words=5,
     banned_steps=("Insert screws", "Lift the car", "Fasten screws"),

@@ -59,6 +59,7 @@ DECODED = [
     GrammarSpec(phases=(1, 1), steps=(2, 4), verbs=VERBS[1], phrases=PHRASES[1],
                 paired_verbs=("move",)),
     GrammarSpec(phases=(1, 1), steps=(2, 3), phrases=PHRASES[1]),
+    GrammarSpec(phases=(2, 2), steps=(1, 2), max_step_words=4, shape=(2, 1)),
 ]
 
 
@@ -69,7 +70,11 @@ def test_every_grammar_shape_compiles(packaged_decoder) -> None:  # type: ignore
     from localbt.kb.store import load_kb
 
     kb = load_kb()
-    settings = [GenerationSettings(), GenerationSettings(ban_source_steps=True, ban_source_words=True)]
+    settings = [
+        GenerationSettings(),
+        GenerationSettings(ban_source_steps=True, ban_source_words=True),
+        GenerationSettings(source_shape=True),
+    ]
     tasks = [parse_task(t) for t in (
         "Desktop assembly", "Make coffee with coffee machine in 5 phases",
         "Install CPU in desktop in 1 phase, only use the following verb: pick, drop, push, pull, rotate, move, place",
@@ -94,6 +99,8 @@ def _check_answer(text: str, spec: GrammarSpec) -> None:
     phases, complete = read_answer(text)
     assert complete, text
     assert spec.phases[0] <= len(phases) <= spec.phases[1], text
+    if spec.shape:
+        assert tuple(len(steps) for steps in phases) == spec.shape, text
     for steps in phases:
         assert spec.steps[0] <= len(steps) <= spec.steps[1], text
         for step in steps:
@@ -112,7 +119,7 @@ def _check_answer(text: str, spec: GrammarSpec) -> None:
     assert re.findall(r"^Phase (\d+)\.$", text, re.M) == [str(i) for i in range(1, len(phases) + 1)]
 
 
-@pytest.mark.parametrize("spec", DECODED, ids=lambda s: f"p{s.phases}-s{s.steps}-v{bool(s.verbs)}-w{s.max_step_words}-b{bool(s.banned_steps)}")
+@pytest.mark.parametrize("spec", DECODED, ids=lambda s: f"p{s.phases}-s{s.steps}-v{bool(s.verbs)}-w{s.max_step_words}-b{bool(s.banned_steps)}-x{len(s.shape)}")
 def test_each_shape_decodes_for_real(packaged_decoder, spec: GrammarSpec) -> None:  # type: ignore[no-untyped-def]
     answer = decode_answer(packaged_decoder, WHEEL, "Table setting", spec, purpose="test")
     assert not answer.truncated

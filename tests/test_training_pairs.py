@@ -6,6 +6,7 @@ import re
 
 import pytest
 
+from localbt.errors import UsageError
 from localbt.generation.prompts import phase_step_prompt, render_phases
 from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
@@ -69,7 +70,11 @@ def test_pairs_use_the_pipelines_prompt_and_skip_same_task_and_held_out() -> Non
     chair = entry("chair", "Assemble a chair", [["Attach the seat", "Attach the back"]])
     held = entry("tea", "Make a cup of tea", [["Boil the water", "Steep the tea"]])
     entries = [a, same, chair, held]
-    ranked = {"desk-a": ["desk-b", "tea", "chair"], "chair": ["desk-a"], "tea": ["chair"]}
+    ranked = {
+        "desk-a": [("desk-b", 0.9), ("tea", 0.7), ("chair", 0.6)],
+        "chair": [("desk-a", 0.6)],
+        "tea": [("chair", 0.5)],
+    }
     got = build_pairs(entries, ranked, held_out={"tea": "Make a cup of tea"}, sources_per_entry=1)
     by_target = {p.target: p for p in got.pairs}
     assert set(by_target) == {"desk-a", "chair"}  # desk-b has no ranking; tea is held out
@@ -78,6 +83,29 @@ def test_pairs_use_the_pipelines_prompt_and_skip_same_task_and_held_out() -> Non
     assert first.prompt == phase_step_prompt(chair, "Assemble a desk")
     assert first.answer == render_phases([["Lay out the desk parts", "Attach the legs"]])
     assert got.digest() == build_pairs(entries, ranked, held_out={"tea": ""}).digest()
+
+
+def test_source_below_skips_the_close_neighbours_for_the_first_far_one() -> None:
+    """The adapter decodes only sources below ``adapter_below``; ``source_below`` trains it on
+    such sources: a close neighbour gives way to the first far one, and an entry with none
+    gives no pair."""
+    desk = entry("desk", "Assemble a desk", [["Lay out the desk parts", "Attach the legs"]])
+    table = entry("table", "Assemble a table", [["Attach the legs", "Turn the table over"]])
+    chair = entry("chair", "Assemble a chair", [["Attach the seat", "Attach the back"]])
+    ranked = {
+        "desk": [("table", 0.8), ("chair", 0.6)],
+        "table": [("desk", 0.8)],
+        "chair": [("desk", 0.649), ("table", 0.65)],
+    }
+    near = {
+        p.target: p.source for p in build_pairs([desk, table, chair], ranked, held_out={}).pairs
+    }
+    assert near == {"desk": "table", "table": "desk", "chair": "desk"}
+    far = build_pairs([desk, table, chair], ranked, held_out={}, source_below=0.65).pairs
+    assert {p.target: p.source for p in far} == {"desk": "chair", "chair": "desk"}
+    assert TrainSettings(source_below=0.65).source_below == 0.65
+    with pytest.raises(UsageError, match="source_below"):
+        TrainSettings(source_below=0.0)
 
 
 def test_held_out_ids_fold_phrasings_and_add_the_listed_ones() -> None:
@@ -108,7 +136,10 @@ def test_no_evaluation_task_is_a_target_or_source_of_the_shipped_pairs() -> None
         assert task_key_of(task) is not None, task
         assert set(keys.get(task_key_of(task), ())) <= set(held), task
     ids = kb.ids
-    ranked = {i: ids[(n + 1) % len(ids) :] + ids[: (n + 1) % len(ids)] for n, i in enumerate(ids)}
+    ranked = {
+        i: [(j, 0.5) for j in ids[(n + 1) % len(ids) :] + ids[: (n + 1) % len(ids)]]
+        for n, i in enumerate(ids)
+    }
     pairs = build_pairs(entries, ranked, held_out=held).pairs
     used = {p.target for p in pairs} | {p.source for p in pairs}
     assert not used & set(held)

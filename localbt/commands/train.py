@@ -11,6 +11,9 @@ from localbt.config import force_offline
 from localbt.errors import UsageError
 from localbt.training.settings import TrainSettings
 
+#: The training settings that take fractions; the other numbers are counts.
+_FLOAT_SETTINGS = frozenset({"alpha", "learning_rate", "epochs", "source_below"})
+
 
 def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
     """``--set KEY=VALUE`` over the default settings (numbers, true/false, none)."""
@@ -36,7 +39,7 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
             changes[key] = None
             continue
         try:
-            changes[key] = float(text) if key in {"alpha", "learning_rate", "epochs"} else int(text)
+            changes[key] = float(text) if key in _FLOAT_SETTINGS else int(text)
         except ValueError:
             raise UsageError(f"--set {raw!r}: {text!r} is not a number") from None
     return replace(base, **changes)  # type: ignore[arg-type]
@@ -70,7 +73,7 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
     multiple=True,
     metavar="KEY=VALUE",
     help="A training setting (rank, alpha, layers, learning_rate, epochs, accumulation, "
-    "sources_per_entry, max_pairs, max_tokens, seed, threads, checkpoint_every).",
+    "sources_per_entry, source_below, max_pairs, max_tokens, seed, threads, checkpoint_every).",
 )
 @click.option(
     "--work",

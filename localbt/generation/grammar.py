@@ -61,6 +61,9 @@ class GrammarSpec:
     #: Verbs of the whitelist that, with ``phrases``, must relate two of them ("Move the fan to
     #: the motherboard"): the robot's skill of the verb needs an object and a target.
     paired_verbs: tuple[str, ...] = ()
+    #: When given, phase i has exactly ``shape[i - 1]`` steps (``phases`` is then exactly
+    #: ``len(shape)``, and ``steps`` must hold every count): the source's own phase lengths.
+    shape: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         for label, (lo, hi), limit in (
@@ -79,6 +82,14 @@ class GrammarSpec:
                     f"grammar phrase {phrase!r} must be plain words (letters and digits) of at "
                     f"most {MAX_PHRASE_CHARS} characters"
                 )
+        if self.shape and (
+            self.phases != (len(self.shape), len(self.shape))
+            or not all(self.steps[0] <= n <= self.steps[1] for n in self.shape)
+        ):
+            raise UsageError(
+                f"grammar shape {list(self.shape)} does not fit phases {self.phases} and steps "
+                f"{self.steps}"
+            )
         if self.phrases and (self.banned_steps or self.banned_words):
             raise UsageError("grammar phrases cannot be combined with banned steps or words")
         if self.paired_verbs and (not self.phrases or self.verbs is None
@@ -123,6 +134,16 @@ def build_gbnf(spec: GrammarSpec) -> str:
         tail = f"(phase{i}{(' ' + tail) if tail else ''})?"
     required = " ".join(f"phase{i}" for i in range(1, p_lo + 1))
     rules.append(f"root ::= {required}{(' ' + tail) if tail else ''}")
+    if spec.shape:
+        for i, count in enumerate(spec.shape, start=1):
+            rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} exact{count}step1")
+        for count in sorted(set(spec.shape)):
+            for k in range(1, count + 1):
+                head = f"{_lit(f'Step {k}. ')} text"
+                more = f"{_lit(';' + chr(10))} exact{count}step{k + 1}"
+                rules.append(f"exact{count}step{k} ::= {head} {more if k < count else _lit('.' + chr(10))}")
+        rules.extend(_text_rules(spec))
+        return "\n".join(rules) + "\n"
     for i in range(1, p_hi + 1):
         rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} step1")
 

@@ -89,10 +89,22 @@ def spec_for(
         else:
             s_range = (lo, hi)
     s_range = _clamp(*s_range, gmod.MAX_STEPS)
+    exact: tuple[int, ...] = ()
+    if (
+        settings.source_shape
+        and settings.phases is None
+        and settings.steps is None
+        and p_range == (n_src, n_src)
+        and n_src > 1
+        and max(shape) <= gmod.MAX_STEPS
+    ):
+        exact = tuple(shape)
+        s_range = (min(shape), max(shape))
     src_steps = [step for phase in source_phases(source.root) for step in phase]
     return GrammarSpec(
         phases=p_range,
         steps=s_range,
+        shape=exact,
         verbs=task.verbs,
         max_step_words=settings.max_step_words,
         max_word_chars=settings.max_word_chars,

@@ -32,6 +32,11 @@ class GenerationSettings:
     #: Without an explicit ``steps`` range: every phase gets the source's mean step count
     #: (R = 1), instead of a range around the source's shortest and longest phase.
     balanced: bool = True
+    #: Without explicit ``phases`` or ``steps``: every phase exactly as long as the source's
+    #: phase in its place (the grammar's ``shape``), before ``balanced``. A source whose phases
+    #: differ in length, squeezed into equal ones, has steps moved across phases, and the
+    #: model fills or cuts them with repeats and lost steps.
+    source_shape: bool = False
     #: Put ``prompts.CHAT_INSTRUCTION`` before the prompt for chat (instruct) models.
     chat_instruction: bool = True
     #: Drop a step that repeats an earlier step of the answer word for word (tiny models loop);
@@ -53,6 +58,12 @@ class GenerationSettings:
     #: ``localbt.generation.neighbours``). None (the default): every word of the source's
     #: subject is refused; 2 cost held-out coverage (0.515 -> 0.490: docs/evaluation.md).
     subject_votes: int | None = None
+    #: ... and only when the source's retrieval similarity is below this (None: at every
+    #: similarity). A closer source is the task in other words, and its own words belong in the
+    #: tree: refused, the model rewrote "Bake a loaf of bread" into "Cut the dough into four
+    #: equal pieces" for "Bake bread" (docs/evaluation.md, "Subject refusal for far sources
+    #: only"). A source named with ``source=`` has no similarity: refused.
+    subject_refusal_below: float | None = 0.65
     #: ... or that copies a step of the source. Off by default: a close source's steps are
     #: welcome where they fit the target (a correct procedure copied is still correct).
     refuse_source_copies: bool = False
@@ -74,6 +85,19 @@ class GenerationSettings:
     def adapter_for(self, similarity: float | None) -> bool:
         """Whether a trained adapter should decode a source of this retrieval similarity."""
         return self.adapter_below is None or similarity is None or similarity < self.adapter_below
+
+    def for_source(self, similarity: float | None) -> GenerationSettings:
+        """The settings every decode of a job whose chosen source has this retrieval
+        similarity runs with: the source-subject refusal off at or above
+        ``subject_refusal_below``."""
+        if (
+            self.refuse_source_subject
+            and self.subject_refusal_below is not None
+            and similarity is not None
+            and similarity >= self.subject_refusal_below
+        ):
+            return replace(self, refuse_source_subject=False)
+        return self
 
     def sampling(self) -> Sampling:
         return Sampling(

@@ -24,6 +24,7 @@ from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
 from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
 from localbt.generation.request import target_text
 from localbt.generation.settings import GenerationSettings
+from localbt.pipeline import SCORE_DIGITS
 from localbt.taskspec import TaskSpec, parse_task, task_key_of
 from localbt.tree import TaskTree
 
@@ -116,15 +117,17 @@ def training_pair(
 
 def build_pairs(
     entries: Sequence[TaskTree],
-    ranked: dict[str, Sequence[str]],
+    ranked: dict[str, Sequence[tuple[str, float]]],
     *,
     held_out: dict[str, str],
     sources_per_entry: int = 1,
+    source_below: float | None = None,
     settings: GenerationSettings | None = None,
 ) -> PairSet:
-    """The pairs of ``entries``. ``ranked`` maps each entry id to the KB ids retrieval returns
-    for its task, best first (``rank_neighbours``); same-task entries and ``held_out`` ones are
-    skipped there, as the pipeline's holdout skips them."""
+    """The pairs of ``entries``. ``ranked`` maps each entry id to the (KB id, similarity) pairs
+    retrieval returns for its task, best first (``rank_neighbours``); same-task entries and
+    ``held_out`` ones are skipped there, as the pipeline's holdout skips them, and so are
+    neighbours at or above ``source_below`` when it is given."""
     settings = settings or GenerationSettings()
     by_id = {e.id: e for e in entries if e.id is not None}
     keys = {entry_id: task_key_of(e.task) for entry_id, e in by_id.items()}  # once per entry
@@ -144,9 +147,11 @@ def build_pairs(
             inexpressible.append(entry.id)
             continue
         sources: list[TaskTree] = []
-        for i in ranked.get(entry.id, ()):
+        for i, similarity in ranked.get(entry.id, ()):
             if len(sources) == sources_per_entry:
                 break
+            if source_below is not None and similarity >= source_below:
+                continue
             if i in by_id and i not in held_out and keys[i] != spec.key:
                 sources.append(by_id[i])
         for rank, source in enumerate(sources):
@@ -157,9 +162,13 @@ def build_pairs(
 
 def rank_neighbours(
     entries: Iterable[TaskTree], retriever: object, depth: int
-) -> dict[str, list[str]]:
-    """Entry id -> the ids retrieval ranks for the entry's task (the pipeline's query text,
-    ``TaskSpec.core``), best first, ``depth`` deep, in one batched encoder call."""
+) -> dict[str, list[tuple[str, float]]]:
+    """Entry id -> the (id, similarity) pairs retrieval ranks for the entry's task (the
+    pipeline's query text, ``TaskSpec.core``, and its rounding of the score), best first,
+    ``depth`` deep, in one batched encoder call."""
     items = [(e.id, spec.core) for e in entries if e.id and (spec := _spec(e.task)) is not None]
     results = retriever.search_many([q for _, q in items], depth, normalize=False)  # type: ignore[attr-defined]
-    return {entry_id: [i for i, _ in found] for (entry_id, _), found in zip(items, results)}
+    return {
+        entry_id: [(i, round(score, SCORE_DIGITS)) for i, score in found]
+        for (entry_id, _), found in zip(items, results)
+    }

@@ -35,6 +35,10 @@ class TrainSettings:
     #: Retrieved neighbours (other tasks) that each prompt one pair of an entry: the pipeline
     #: adapts its first ``best_of`` sources, so the model should learn from more than the first.
     sources_per_entry: int = 1
+    #: Only neighbours whose retrieval similarity is below this prompt a pair (None: any).
+    #: With the pipeline's ``adapter_below`` the adapter decodes only such sources, so it
+    #: should learn from them: the entry's first far neighbour replaces its close ones.
+    source_below: float | None = None
     #: At most this many pairs (the first after a seeded shuffle); None: every pair.
     max_pairs: int | None = None
     #: Pairs longer than this many tokens (prompt and answer) are left out.
@@ -60,6 +64,7 @@ class TrainSettings:
             ("epochs", self.epochs > 0),
             ("accumulation", self.accumulation >= 1),
             ("sources_per_entry", self.sources_per_entry >= 1),
+            ("source_below", self.source_below is None or 0 < self.source_below <= 1),
             ("max_pairs", self.max_pairs is None or self.max_pairs >= 1),
             ("max_tokens", self.max_tokens >= 16),
             ("threads", self.threads >= 1),

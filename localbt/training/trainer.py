@@ -37,6 +37,9 @@ ProgressHook = Callable[[str], None]
 #: With the pipeline's best-of-k and holdout margin, retrieval this deep always leaves
 #: ``sources_per_entry`` neighbours of other tasks.
 NEIGHBOUR_DEPTH = 12
+#: How deep retrieval goes when ``source_below`` skips the close neighbours: on the shipped KB
+#: every entry's first far neighbour is among its first nine of other tasks (2026-12-25).
+FAR_NEIGHBOUR_DEPTH = 48
 CHECKPOINT = "checkpoint.pt"
 FORMAT = "localbt.training/1"
 
@@ -187,9 +190,14 @@ def train(
     # The encoder's one-text forward passes run on one thread: on two, the threads spin at
     # their barriers and each query costs tens of times more CPU (docs/benchmarks.md).
     torch.set_num_threads(1)
-    ranked = rank_neighbours(entries, get_retriever(kb_dir), NEIGHBOUR_DEPTH)
+    depth = NEIGHBOUR_DEPTH if settings.source_below is None else FAR_NEIGHBOUR_DEPTH
+    ranked = rank_neighbours(entries, get_retriever(kb_dir), depth)
     pairset = build_pairs(
-        entries, ranked, held_out=held, sources_per_entry=settings.sources_per_entry
+        entries,
+        ranked,
+        held_out=held,
+        sources_per_entry=settings.sources_per_entry,
+        source_below=settings.source_below,
     )
     if not pairset.pairs:
         raise UsageError(f"knowledge base {kb.path} gives no training pair")
