@@ -34,8 +34,8 @@ class GenerationSettings:
     balanced: bool = True
     #: Without explicit ``phases`` or ``steps``: every phase exactly as long as the source's
     #: phase in its place (the grammar's ``shape``), before ``balanced``. A source whose phases
-    #: differ in length, squeezed into equal ones, has steps moved across phases, and the
-    #: model fills or cuts them with repeats and lost steps.
+    #: differ in length, squeezed into equal ones, has steps moved across phases. Off: held
+    #: out it lost on close sources (docs/evaluation.md, "phases shaped as the source's").
     source_shape: bool = False
     #: Put ``prompts.CHAT_INSTRUCTION`` before the prompt for chat (instruct) models.
     chat_instruction: bool = True
