@@ -122,6 +122,23 @@ def capitalized(verb: str) -> str:
     return verb[:1].upper() + verb[1:]
 
 
+def _step_chain(name: str, lo: int, hi: int) -> list[str]:
+    """Rules ``{name}1`` .. ``{name}{hi}``: "Step K. " text, then ";\n" and the next step, or
+    ".\n" once K may end the phase (K >= ``lo``); the last step must end it."""
+    out = []
+    for k in range(1, hi + 1):
+        head = f"{_lit(f'Step {k}. ')} text"
+        more = f"{_lit(';' + chr(10))} {name}{k + 1}"
+        end = _lit("." + chr(10))
+        if k < lo:
+            out.append(f"{name}{k} ::= {head} {more}")
+        elif k < hi:
+            out.append(f"{name}{k} ::= {head} ({more} | {end})")
+        else:
+            out.append(f"{name}{k} ::= {head} {end}")
+    return out
+
+
 def build_gbnf(spec: GrammarSpec) -> str:
     """The GBNF text for ``spec``; the same spec always gives the same bytes."""
     p_lo, p_hi = spec.phases
@@ -135,30 +152,16 @@ def build_gbnf(spec: GrammarSpec) -> str:
     required = " ".join(f"phase{i}" for i in range(1, p_lo + 1))
     rules.append(f"root ::= {required}{(' ' + tail) if tail else ''}")
     if spec.shape:
+        # Phase i's own exact step count: one chain of rules per count the shape uses.
+        chains = {count: f"exact{count}step" for count in sorted(set(spec.shape))}
         for i, count in enumerate(spec.shape, start=1):
-            rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} exact{count}step1")
-        for count in sorted(set(spec.shape)):
-            for k in range(1, count + 1):
-                head = f"{_lit(f'Step {k}. ')} text"
-                more = f"{_lit(';' + chr(10))} exact{count}step{k + 1}"
-                rules.append(f"exact{count}step{k} ::= {head} {more if k < count else _lit('.' + chr(10))}")
-        rules.extend(_text_rules(spec))
-        return "\n".join(rules) + "\n"
-    for i in range(1, p_hi + 1):
-        rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} step1")
-
-    # stepK: "Step K. " text, then ";\n" and the next step, or ".\n" when K may end a phase.
-    for k in range(1, s_hi + 1):
-        head = f"{_lit(f'Step {k}. ')} text"
-        if k < s_lo:
-            rules.append(f"step{k} ::= {head} {_lit(';' + chr(10))} step{k + 1}")
-        elif k < s_hi:
-            rules.append(
-                f"step{k} ::= {head} ({_lit(';' + chr(10))} step{k + 1} | {_lit('.' + chr(10))})"
-            )
-        else:
-            rules.append(f"step{k} ::= {head} {_lit('.' + chr(10))}")
-
+            rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} {chains[count]}1")
+        for count, name in chains.items():
+            rules.extend(_step_chain(name, count, count))
+    else:
+        for i in range(1, p_hi + 1):
+            rules.append(f"phase{i} ::= {_lit(f'Phase {i}.' + chr(10))} step1")
+        rules.extend(_step_chain("step", s_lo, s_hi))
     rules.extend(_text_rules(spec))
     return "\n".join(rules) + "\n"
 
