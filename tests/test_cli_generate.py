@@ -89,6 +89,21 @@ def test_source_model_threads_phases_reach_the_pipeline(fake: FakeDecoder, capsy
     assert capsys.readouterr().out.startswith("Phase 1.\nStep 1. Place the case on the table;\n")
 
 
+def test_set_changes_the_generation_settings(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["generate", "Desktop assembly", "--source", "desktop-assembly", "--format", "txt",
+                 "--expand", "none", "--set", "frequency_penalty=0.7", "--set", "presence_penalty=0.1"])
+    assert code == 0
+    assert fake.calls[0].sampling["frequency_penalty"] == 0.7
+    assert fake.calls[0].sampling["presence_penalty"] == 0.1
+    capsys.readouterr()
+    # A bad setting is refused in one line, before any model is loaded.
+    fake.seen.clear()  # type: ignore[attr-defined]
+    assert main(["generate", "Desktop assembly", "--set", "no_such_knob=1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("localbt: error: --set no_such_knob: unknown setting") and "\n" not in err
+    assert fake.seen == []  # type: ignore[attr-defined]
+
+
 def test_ascii_default_and_verbose_on_stderr(fake: FakeDecoder, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["generate", "Desktop computer assembly", "--verbose"]) == 0
     captured = capsys.readouterr()

@@ -43,7 +43,8 @@ def test_repeats_can_be_allowed_and_off_target_steps_refused() -> None:
 
 def test_settings_decide_the_guard() -> None:
     off = GenerationSettings(refuse_repeats=False, refuse_source_copies=False,
-                             refuse_off_target=False, refuse_source_subject=False)
+                             refuse_off_target=False, refuse_source_subject=False,
+                             refuse_task_restatement=False)
     assert step_guard(WHEEL, "Desktop assembly", off) is None
     # By default a close source's steps are welcome; its own subject ("wheel") is not.
     g = step_guard(WHEEL, "Desktop assembly", GenerationSettings())
@@ -80,6 +81,28 @@ def test_the_very_task_gets_no_copy_or_off_target_refusal() -> None:
     g = step_guard(WHEEL, "Wheel assembly", on)
     assert g is not None and g.off_target is None and g.check_repeats and not g.foreign_words
     assert step_guard(WHEEL, "Desktop assembly", on).off_target is not None  # type: ignore[union-attr]
+
+
+def test_a_step_that_restates_the_target_or_the_source_task_is_refused() -> None:
+    g = step_guard(WHEEL, "Empty the trash bins in 4 phases", GenerationSettings())
+    assert g is not None and set(g.task_lines) == {
+        "Empty the trash bins in 4 phases", "Empty the trash bins", "Wheel assembly"}
+    text = "Phase 1.\nStep 1. Empty the trash bin;\n"
+    assert g.refuse(text) and g.refused == ["Empty the trash bin (restates the task)"]
+    assert g.reason("Wheel assembly", []) == "restates the task"
+    # A step that does part of the task stays, even when it names the task's object.
+    assert g.reason("Lift the full bag out of the trash bin", []) is None
+    assert g.reason("Carry the trash bins to the curb", []) is None
+    # Another verb on the task's object is a part of it, however alike the words.
+    unpack = step_guard(WHEEL, "Unpack the panels, roof, nesting box and ramp", GenerationSettings())
+    assert unpack is not None
+    assert unpack.reason("Pick up the panels, roof, nesting box and ramp", []) is None
+    assert unpack.reason("Unpack the panels, the roof, the nesting box and the ramp", []) == "restates the task"
+    # The task's own procedure: its line is the target's, once.
+    own = step_guard(WHEEL, "Wheel assembly", GenerationSettings())
+    assert own is not None and own.task_lines == ("Wheel assembly",)
+    off = step_guard(WHEEL, "Desktop assembly", GenerationSettings(refuse_task_restatement=False))
+    assert off is not None and off.task_lines == ()
 
 
 def test_paraphrased_repeats_are_refused() -> None:

@@ -12,7 +12,7 @@ from localbt.generation.settings import GenerationSettings
 from localbt.kb.store import load_kb
 from localbt.taskspec import task_key_of
 from localbt.training.holdout import evaluation_tasks, extra_exclusions, held_out_ids
-from localbt.training.pairs import build_pairs, grammar_answer, grammar_step
+from localbt.training.pairs import build_pairs, grammar_answer, grammar_step, learned_order
 from localbt.training.settings import TrainSettings
 from localbt.training.trainer import pair_order
 from localbt.tree import TaskTree, three_layer
@@ -106,6 +106,41 @@ def test_source_below_skips_the_close_neighbours_for_the_first_far_one() -> None
     assert TrainSettings(source_below=0.65).source_below == 0.65
     with pytest.raises(UsageError, match="source_below"):
         TrainSettings(source_below=0.0)
+
+
+class _ReverseRanker:
+    """A source ranker that puts the candidates it is shown in reverse order."""
+
+    def order(self, spec: object, candidates: list[object]) -> list[int]:
+        return list(reversed(range(len(candidates))))
+
+
+class _FlatViews:
+    """A retriever whose per-view scores say nothing (the fake ranker ignores them)."""
+
+    def view_scores(self, query: str, entry_ids: list[str]) -> list[tuple[float, float, float]]:
+        return [(0.0, 0.0, 0.0) for _ in entry_ids]
+
+
+def test_learned_order_ranks_what_the_pipeline_would_offer() -> None:
+    """``source_order="learned"``: the entry's own task's other entries and held-out ones are
+    left out before the ranker sees the list (the pipeline's holdout never offers them), and
+    the pair's source is the ranker's first."""
+    desk = entry("desk", "Assemble a desk", [["Lay out the desk parts", "Attach the legs"]])
+    desk2 = entry("desk2", "Desk assembly", [["Attach the legs"]])
+    table = entry("table", "Assemble a table", [["Attach the legs", "Turn the table over"]])
+    chair = entry("chair", "Assemble a chair", [["Attach the seat", "Attach the back"]])
+    stool = entry("stool", "Assemble a stool", [["Attach the seat"]])
+    entries = [desk, desk2, table, chair, stool]
+    ranked = {"desk": [("table", 0.8), ("desk2", 0.7), ("stool", 0.6), ("chair", 0.5)]}
+    held = {"stool": "Assemble a stool"}
+    got = learned_order(entries, ranked, _FlatViews(), held_out=held, ranker=_ReverseRanker())
+    assert got == {"desk": [("chair", 0.5), ("table", 0.8)]}
+    pairs = build_pairs(entries, got, held_out=held).pairs
+    assert [(p.target, p.source) for p in pairs] == [("desk", "chair")]
+    assert TrainSettings(source_order="learned").source_order == "learned"
+    with pytest.raises(UsageError, match="source_order"):
+        TrainSettings(source_order="random")
 
 
 def test_held_out_ids_fold_phrasings_and_add_the_listed_ones() -> None:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from localbt.commands.options import source_ranking_option
+from localbt.commands.options import settings_option, source_ranking_option
 from localbt.evaluation.concepts import concept_targets, read_concepts
 from localbt.evaluation.report import markdown, write_outputs
 from localbt.evaluation.results import TreeResult
@@ -33,8 +33,7 @@ from localbt.llm import presets
               help="Only N targets spread evenly over the file (all domains), after --limit.")
 @click.option("--determinism", type=click.IntRange(min=0), default=3, show_default=True,
               help="Jobs per model run a second time to check identical output.")
-@click.option("--set", "settings", multiple=True, metavar="KEY=VALUE",
-              help="Generation setting, e.g. --set frequency_penalty=0.5 --set steps=3,3.")
+@settings_option
 @click.option("--concepts", "concepts_file", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="Reference concepts 'task<TAB>concept; ...' for concept coverage "
               "(default: the shipped set); without --tasks its tasks are the targets.")

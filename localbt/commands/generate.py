@@ -13,12 +13,14 @@ from localbt.commands.options import (
     generation_options,
     kb_option,
     quiet_option,
+    settings_option,
     source_ranking_option,
     stderr_progress,
     threads_option,
 )
 from localbt.config import force_offline
 from localbt.formats.dispatch import render_text
+from localbt.generation.settings import settings_from_pairs
 from localbt.pipeline import DEFAULT_BEST_OF, Pipeline
 from localbt.taskspec import parse_task
 
@@ -52,6 +54,7 @@ def _show_call(i: int, call) -> None:  # type: ignore[no-untyped-def]
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Also write tree.json, tree.xml, tree.txt and calls.jsonl into this folder.")
 @click.option("--verbose", is_flag=True, help="Show every LLM call (prompt, output, tokens).")
+@settings_option
 @quiet_option
 @threads_option
 @kb_option
@@ -65,14 +68,16 @@ def generate(
     fmt: str,
     out_dir: Path | None,
     verbose: bool,
+    settings: tuple[str, ...],
     quiet: bool,
     threads: int | None,
     kb_dir: Path | None,
 ) -> None:
     """Generate the behavior tree of TASK, e.g. "Make coffee with coffee machine in 5 phases"."""
     force_offline()
-    spec = parse_task(task)  # refuse a bad task before loading a model
-    pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads,
+    spec = parse_task(task)  # refuse a bad task or setting before loading a model
+    chosen = settings_from_pairs(settings)
+    pipeline = Pipeline(model=model, kb_dir=kb_dir, threads=threads, settings=chosen,
                         best_of=best_of or DEFAULT_BEST_OF,
                         source_ranking=source_ranking, ranker=ranker,
                         progress=None if quiet else stderr_progress)

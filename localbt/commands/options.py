@@ -93,6 +93,12 @@ source_ranking_option = click.option(
     "trained on the KB's own entries) or 'retrieval' (similarity of the task lines alone).",
 )
 
+settings_option = click.option(
+    "--set", "settings", multiple=True, metavar="KEY=VALUE",
+    help="A generation setting (GenerationSettings), e.g. --set frequency_penalty=0.5 "
+    "--set steps=3,3 --set refuse_source_subject=false; repeatable.",
+)
+
 kb_option = click.option(
     "--kb", "kb_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
     help=f"Knowledge-base folder (default: ${KB_ENV} or the shipped kb/).",

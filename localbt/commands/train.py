@@ -29,7 +29,7 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
                 f"--set {raw!r}: expected KEY=VALUE with KEY one of {', '.join(sorted(known))}"
             )
         text = value.strip()
-        if key == "precision":
+        if key in ("precision", "source_order"):
             changes[key] = text
             continue
         if key == "modules":
@@ -73,7 +73,8 @@ def _settings(pairs: tuple[str, ...], base: TrainSettings) -> TrainSettings:
     multiple=True,
     metavar="KEY=VALUE",
     help="A training setting (rank, alpha, layers, learning_rate, epochs, accumulation, "
-    "sources_per_entry, source_below, max_pairs, max_tokens, seed, threads, checkpoint_every).",
+    "sources_per_entry, source_below, source_order, max_pairs, max_tokens, seed, threads, "
+    "checkpoint_every).",
 )
 @click.option(
     "--work",

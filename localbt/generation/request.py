@@ -18,7 +18,7 @@ from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt, sour
 from localbt.generation.settings import GenerationSettings
 from localbt.generation.stepguard import StepGuard, affinity_judge
 from localbt.llm.base import Decoder
-from localbt.taskspec import TaskSpec, same_task
+from localbt.taskspec import TaskSpec, parse_task, same_task
 from localbt.text import ARTICLES, drop_plural_s
 from localbt.tree import TaskTree
 
@@ -161,7 +161,12 @@ def step_guard(
         if settings.refuse_source_subject and other_task
         else frozenset()
     )
-    if not (settings.refuse_repeats or copies or off_target or foreign):
+    lines = (
+        task_lines(target, source.task if other_task else None)
+        if settings.refuse_task_restatement
+        else ()
+    )
+    if not (settings.refuse_repeats or copies or off_target or foreign or lines):
         return None
     judge = None
     if off_target:
@@ -173,5 +178,18 @@ def step_guard(
         answer_retries=settings.guard_answer_retries,
         off_target=judge,
         foreign_words=foreign,
+        task_lines=lines,
         check_repeats=settings.refuse_repeats,
     )
+
+
+def task_lines(target: str, source_task: str | None) -> tuple[str, ...]:
+    """The task lines no step may say again (``StepGuard.task_lines``): the target's and the
+    source's, each as written and as its core ("Make coffee" of "Make coffee with coffee
+    machine in 5 phases")."""
+    out: dict[str, None] = {}
+    for line in (target, source_task):
+        if line:
+            out[line] = None
+            out[parse_task(line).core] = None
+    return tuple(out)

@@ -1,4 +1,5 @@
-"""Refusing bad steps while the answer is decoded: repeats, source copies, off-target steps.
+"""Refusing bad steps while the answer is decoded: repeats, source copies, off-target steps,
+steps that restate the whole task.
 
 Why: greedy tiny models loop ("Install the projector on the wall" eight times) and copy the
 source task's steps word for word. Penalties either do nothing (0.2) or break words (1.0), and a
@@ -33,6 +34,7 @@ from localbt.text import (
     COPY_THRESHOLD,
     finished_words,
     near_repeat,
+    restates,
     step_parts,
     step_similarity,
     step_words,
@@ -64,6 +66,10 @@ class StepGuard:
     #: Words naming the source task's own subject that the target lacks ("wheel" when a wheel
     #: assembly is adapted to a desktop): a step that names one is the source's, not the target's.
     foreign_words: frozenset[str] = frozenset()
+    #: Task lines (the target's, the source's) a step must not say again: "Empty the trash
+    #: bins" as the first step of "Empty the trash bins" is the whole task, not a step of it,
+    #: and a model that opens with it tends to lose the source's first phase.
+    task_lines: Sequence[str] = ()
     refused: list[str] = field(default_factory=list)
 
     def checkpoint(self, text: str) -> bool:
@@ -105,6 +111,8 @@ class StepGuard:
             near_repeat(step, e, threshold=self.threshold) for e in earlier
         ):
             return "repeats an earlier step"
+        if any(restates(step, t, threshold=self.threshold) for t in self.task_lines):
+            return "restates the task"
         if any(step_similarity(step, s) >= self.threshold for s in self.source_steps):
             return "copies a source step"
         if self.foreign_words and not self.foreign_words.isdisjoint(step_words(step)):

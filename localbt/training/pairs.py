@@ -24,7 +24,7 @@ from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
 from localbt.generation.prompts import phase_step_prompt, render_phases, source_phases
 from localbt.generation.request import target_text
 from localbt.generation.settings import GenerationSettings
-from localbt.pipeline import SCORE_DIGITS
+from localbt.pipeline import SCORE_DIGITS, ranked_sources
 from localbt.taskspec import TaskSpec, parse_task, task_key_of
 from localbt.tree import TaskTree
 
@@ -158,6 +158,34 @@ def build_pairs(
             assert source.id is not None
             pairs.append(TrainingPair(entry.id, source.id, rank, _prompt(spec, source), answer))
     return PairSet(tuple(pairs), dict(held_out), tuple(unreadable), tuple(inexpressible))
+
+
+def learned_order(
+    entries: Sequence[TaskTree],
+    ranked: dict[str, Sequence[tuple[str, float]]],
+    retriever: object,
+    *,
+    held_out: dict[str, str],
+    ranker: object = None,
+) -> dict[str, list[tuple[str, float]]]:
+    """``ranked`` with each entry's neighbours in the learned source ranker's order, as the
+    pipeline orders the sources of a task the KB does not hold: the entry's own task's entries
+    and the ``held_out`` ones are left out first (they never prompt a pair), then the ranker
+    re-orders the first ``source_ranker.DEPTH`` of the rest (default ranker: the shipped one)."""
+    by_id = {e.id: e for e in entries if e.id is not None}
+    out: dict[str, list[tuple[str, float]]] = {}
+    for entry in entries:
+        if entry.id is None or entry.id in held_out or (spec := _spec(entry.task)) is None:
+            continue
+        found = [
+            (by_id[i], similarity)
+            for i, similarity in ranked.get(entry.id, ())
+            if i in by_id and i not in held_out and task_key_of(by_id[i].task) != spec.key
+        ]
+        if found:
+            order = ranked_sources(retriever, spec, found, ranker)  # type: ignore[arg-type]
+            out[entry.id] = [(tree.id, score) for tree, score in order if tree.id is not None]
+    return out
 
 
 def rank_neighbours(

@@ -7,6 +7,10 @@ from typing import Any
 
 from localbt.errors import UsageError
 
+#: How each entry's neighbours are put in order before the first is taken
+#: (``TrainSettings.source_order``): retrieval's order, or the learned source ranker's, which is
+#: the order in which the pipeline picks a held-out task's source.
+SOURCE_ORDERS = ("retrieval", "learned")
 #: The number formats training computes in (``TrainSettings.precision``).
 PRECISIONS = ("bfloat16", "float32")
 #: The projections LoRA adapts, by their transformers names (Gemma 3; Llama-like models too).
@@ -39,6 +43,10 @@ class TrainSettings:
     #: With the pipeline's ``adapter_below`` the adapter decodes only such sources, so it
     #: should learn from them: the entry's first far neighbour replaces its close ones.
     source_below: float | None = None
+    #: "learned": the neighbours in the learned source ranker's order (the pipeline's order for
+    #: a task the KB does not hold), so the adapter learns from the sources it will be given;
+    #: "retrieval": retrieval's order.
+    source_order: str = "retrieval"
     #: At most this many pairs (the first after a seeded shuffle); None: every pair.
     max_pairs: int | None = None
     #: Pairs longer than this many tokens (prompt and answer) are left out.
@@ -73,6 +81,11 @@ class TrainSettings:
         for name, ok in checks:
             if not ok:
                 raise UsageError(f"training setting {name}={getattr(self, name)!r} is out of range")
+        if self.source_order not in SOURCE_ORDERS:
+            raise UsageError(
+                f"training setting source_order={self.source_order!r}: expected one of "
+                + ", ".join(SOURCE_ORDERS)
+            )
         if self.precision not in PRECISIONS:
             raise UsageError(
                 f"training setting precision={self.precision!r}: expected one of "

@@ -40,6 +40,9 @@ NEIGHBOUR_DEPTH = 12
 #: How deep retrieval goes when ``source_below`` skips the close neighbours: on the shipped KB
 #: every entry's first far neighbour is among its first nine of other tasks (2026-12-25).
 FAR_NEIGHBOUR_DEPTH = 48
+#: How deep retrieval goes for ``source_order="learned"``: the ranker re-orders the first
+#: ``source_ranker.DEPTH`` neighbours of other tasks, so it needs that many after holdout.
+LEARNED_NEIGHBOUR_DEPTH = 24
 CHECKPOINT = "checkpoint.pt"
 FORMAT = "localbt.training/1"
 
@@ -168,7 +171,7 @@ def train(
     from localbt.kb.store import load_kb
     from localbt.llm import presets
     from localbt.training.holdout import held_out_ids
-    from localbt.training.pairs import build_pairs, rank_neighbours
+    from localbt.training.pairs import build_pairs, learned_order, rank_neighbours
 
     settings = settings or TrainSettings()
     out_path = Path(out)
@@ -191,7 +194,13 @@ def train(
     # their barriers and each query costs tens of times more CPU (docs/benchmarks.md).
     torch.set_num_threads(1)
     depth = NEIGHBOUR_DEPTH if settings.source_below is None else FAR_NEIGHBOUR_DEPTH
-    ranked = rank_neighbours(entries, get_retriever(kb_dir), depth)
+    if settings.source_order == "learned":
+        depth = max(depth, LEARNED_NEIGHBOUR_DEPTH)
+    retriever = get_retriever(kb_dir)
+    ranked = rank_neighbours(entries, retriever, depth)
+    if settings.source_order == "learned":
+        _say(progress, "putting every entry's neighbours in the source ranker's order")
+        ranked = learned_order(entries, ranked, retriever, held_out=held)
     pairset = build_pairs(
         entries,
         ranked,
