@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from localbt.generation.request import step_guard
 from localbt.generation.settings import GenerationSettings
 from localbt.generation.stepguard import StepGuard
@@ -101,6 +103,11 @@ def test_a_step_that_restates_the_target_or_the_source_task_is_refused() -> None
     # The task's own procedure: its line is the target's, once.
     own = step_guard(WHEEL, "Wheel assembly", GenerationSettings())
     assert own is not None and own.task_lines == ("Wheel assembly",)
+    # An imported source whose task line is a long summary is compared as it is, never parsed
+    # into an error.
+    summary = replace(WHEEL, task="Patrol the warehouse aisles and report " + "obstacles " * 40)
+    long = step_guard(summary, "Patrol the warehouse", GenerationSettings())
+    assert long is not None and summary.task.strip() in long.task_lines
     off = step_guard(WHEEL, "Desktop assembly", GenerationSettings(refuse_task_restatement=False))
     assert off is not None and off.task_lines == ()
 

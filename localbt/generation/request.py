@@ -18,7 +18,7 @@ from localbt.generation.prompts import CHAT_INSTRUCTION, phase_step_prompt, sour
 from localbt.generation.settings import GenerationSettings
 from localbt.generation.stepguard import StepGuard, affinity_judge
 from localbt.llm.base import Decoder
-from localbt.taskspec import TaskSpec, parse_task, same_task
+from localbt.taskspec import TaskSpec, retrieval_text, same_task
 from localbt.text import ARTICLES, drop_plural_s
 from localbt.tree import TaskTree
 
@@ -186,10 +186,10 @@ def step_guard(
 def task_lines(target: str, source_task: str | None) -> tuple[str, ...]:
     """The task lines no step may say again (``StepGuard.task_lines``): the target's and the
     source's, each as written and as its core ("Make coffee" of "Make coffee with coffee
-    machine in 5 phases")."""
+    machine in 5 phases"; an imported summary that is no task line, as it is)."""
     out: dict[str, None] = {}
     for line in (target, source_task):
         if line:
             out[line] = None
-            out[parse_task(line).core] = None
+            out[retrieval_text(line)] = None
     return tuple(out)
