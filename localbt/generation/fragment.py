@@ -37,10 +37,12 @@ def decode_answer(
     settings: GenerationSettings | None = None,
     neighbours: Sequence[TaskTree] = (),
     own_source: bool | None = None,
+    target_core: str | None = None,
 ) -> DecodedAnswer:
     """Prompt, decode under the grammar of ``spec``, read back; raises ``DecodeError`` if empty.
     ``neighbours``: the other procedures retrieved for the target; ``own_source``: whether the
-    source is the target's own procedure (both: ``step_guard``)."""
+    source is the target's own procedure; ``target_core``: the target's parsed core, when the
+    caller has it (all three: ``step_guard``)."""
     settings = settings or GenerationSettings()
     prompt = build_prompt(decoder, source, target, settings)
     completion = decoder.complete(
@@ -49,7 +51,11 @@ def decode_answer(
         max_tokens=max_tokens(spec),
         purpose=purpose,
         sampling=settings.sampling(),
-        guard=(guard := step_guard(source, target, settings, neighbours, own_source=own_source)),
+        guard=(
+            guard := step_guard(
+                source, target, settings, neighbours, own_source=own_source, target_core=target_core
+            )
+        ),
     )
     phases, complete = read_answer(completion.text, source=f"{purpose} answer for {target!r}")
     truncated = completion.finish_reason == FINISH_LENGTH or not complete
@@ -96,6 +102,7 @@ def generate_fragment(
         settings=settings,
         neighbours=neighbours,
         own_source=own_source,
+        target_core=task.core,
     )
     phases_out = answer.phases
     dropped = 0

@@ -149,10 +149,12 @@ def step_guard(
     neighbours: Sequence[TaskTree] = (),
     *,
     own_source: bool | None = None,
+    target_core: str | None = None,
 ) -> StepGuard | None:
     """The decode-time guard the settings ask for, or None when every refusal is off. The
     ``neighbours`` (other procedures retrieved for the target) may vouch for words of the
-    source's subject (``localbt.generation.neighbours``)."""
+    source's subject (``localbt.generation.neighbours``); ``target_core``: the target's parsed
+    core, so that a job's task is parsed once (None: derived from ``target``)."""
     other_task = not (same_task(source.task, target) if own_source is None else own_source)
     copies = settings.refuse_source_copies and other_task
     off_target = settings.refuse_off_target and other_task
@@ -162,7 +164,7 @@ def step_guard(
         else frozenset()
     )
     lines = (
-        task_lines(target, source.task if other_task else None)
+        task_lines(target, source.task if other_task else None, target_core=target_core)
         if settings.refuse_task_restatement
         else ()
     )
@@ -183,13 +185,15 @@ def step_guard(
     )
 
 
-def task_lines(target: str, source_task: str | None) -> tuple[str, ...]:
+def task_lines(
+    target: str, source_task: str | None, *, target_core: str | None = None
+) -> tuple[str, ...]:
     """The task lines no step may say again (``StepGuard.task_lines``): the target's and the
     source's, each as written and as its core ("Make coffee" of "Make coffee with coffee
     machine in 5 phases"; an imported summary that is no task line, as it is)."""
-    out: dict[str, None] = {}
-    for line in (target, source_task):
-        if line:
-            out[line] = None
-            out[retrieval_text(line)] = None
+    out: dict[str, None] = {target: None}
+    out[target_core if target_core is not None else retrieval_text(target)] = None
+    if source_task:
+        out[source_task] = None
+        out[retrieval_text(source_task)] = None
     return tuple(out)
