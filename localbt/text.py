@@ -166,9 +166,9 @@ def near_repeat(a: str, b: str, *, threshold: float = COPY_THRESHOLD) -> bool:
 def restates(step: str, task: str, *, threshold: float = COPY_THRESHOLD) -> bool:
     """True when ``step`` says the whole ``task`` again: nearly the same words (difflib ratio at
     least ``threshold``) and the same verb, a noun of work read as its verb ("Empty the trash
-    bin" ~ "Empty the trash bins"; "Assemble the chair" ~ "Assemble an Adirondack chair"). A step that does something to what the
-    task works on is part of it, however alike the words: "Pick up the panels" is no
-    restatement of "Unpack the panels"."""
+    bin" ~ "Empty the trash bins"; "Assemble the chair" ~ "Assemble an Adirondack chair"). A
+    step that does something else to what the task works on is part of it, however alike the
+    words: "Pick up the panels" is no restatement of "Unpack the panels"."""
     if step_similarity(step, task) < threshold:
         return False
     verb, task_verb = task_key(step)[:1], task_key(task)[:1]
