@@ -65,8 +65,9 @@ class GenerationSettings:
     #: only"). A source named with ``source=`` has no similarity: refused.
     subject_refusal_below: float | None = 0.65
     #: ... or that says the target's or the source's task line again, nearly word for word
-    #: ("Empty the trash bins" in "Empty the trash bins"; "Vacuum the floor" in a living room
-    #: adapted from "Vacuum the floor"): the whole task is not one of its steps.
+    #: and with the same verb (``localbt.text.restates``: "Empty the trash bins" in "Empty the
+    #: trash bins"; "Vacuum the floor" in a living room adapted from "Vacuum the floor"): the
+    #: whole task is not one of its steps.
     refuse_task_restatement: bool = True
     #: ... or that copies a step of the source. Off by default: a close source's steps are
     #: welcome where they fit the target (a correct procedure copied is still correct).

@@ -17,7 +17,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass
 
 from localbt.generation.grammar import MAX_PHASES, MAX_STEPS, writable_step
@@ -25,7 +25,7 @@ from localbt.generation.prompts import phase_step_prompt, render_phases, source_
 from localbt.generation.request import target_text
 from localbt.generation.settings import GenerationSettings
 from localbt.pipeline import SCORE_DIGITS, ranked_sources
-from localbt.taskspec import TaskSpec, parse_task, task_key_of
+from localbt.taskspec import TaskKey, TaskSpec, parse_task, task_key_of
 from localbt.tree import TaskTree
 
 _DROP_RE = re.compile(r"[^A-Za-z0-9, ]")
@@ -115,6 +115,25 @@ def training_pair(
     return TrainingPair(target.id, source.id, 0, _prompt(spec, source), answer)
 
 
+class _Catalogue:
+    """The entries by id and their task keys (computed once), and which neighbours of an entry
+    may prompt its pairs: in the KB, not held out, of another task (the pipeline's holdout
+    never offers the rest)."""
+
+    def __init__(self, entries: Sequence[TaskTree], held_out: dict[str, str]) -> None:
+        self.by_id = {e.id: e for e in entries if e.id is not None}
+        self.keys = {entry_id: task_key_of(e.task) for entry_id, e in self.by_id.items()}
+        self.held_out = held_out
+
+    def offered(
+        self, neighbours: Iterable[tuple[str, float]], key: TaskKey
+    ) -> Iterator[tuple[TaskTree, float]]:
+        """The ``neighbours`` (id, similarity) that may prompt a pair of a task with ``key``."""
+        for i, similarity in neighbours:
+            if i in self.by_id and i not in self.held_out and self.keys[i] != key:
+                yield self.by_id[i], similarity
+
+
 def build_pairs(
     entries: Sequence[TaskTree],
     ranked: dict[str, Sequence[tuple[str, float]]],
@@ -129,8 +148,7 @@ def build_pairs(
     ``held_out`` ones are skipped there, as the pipeline's holdout skips them, and so are
     neighbours at or above ``source_below`` when it is given."""
     settings = settings or GenerationSettings()
-    by_id = {e.id: e for e in entries if e.id is not None}
-    keys = {entry_id: task_key_of(e.task) for entry_id, e in by_id.items()}  # once per entry
+    catalogue = _Catalogue(entries, held_out)
     pairs: list[TrainingPair] = []
     unreadable: list[str] = []
     inexpressible: list[str] = []
@@ -147,13 +165,11 @@ def build_pairs(
             inexpressible.append(entry.id)
             continue
         sources: list[TaskTree] = []
-        for i, similarity in ranked.get(entry.id, ()):
+        for source, similarity in catalogue.offered(ranked.get(entry.id, ()), spec.key):
             if len(sources) == sources_per_entry:
                 break
-            if source_below is not None and similarity >= source_below:
-                continue
-            if i in by_id and i not in held_out and keys[i] != spec.key:
-                sources.append(by_id[i])
+            if source_below is None or similarity < source_below:
+                sources.append(source)
         for rank, source in enumerate(sources):
             assert source.id is not None
             pairs.append(TrainingPair(entry.id, source.id, rank, _prompt(spec, source), answer))
@@ -172,18 +188,16 @@ def learned_order(
     pipeline orders the sources of a task the KB does not hold: the entry's own task's entries
     and the ``held_out`` ones are left out first (they never prompt a pair), then the ranker
     re-orders the first ``source_ranker.DEPTH`` of the rest (default ranker: the shipped one)."""
-    by_id = {e.id: e for e in entries if e.id is not None}
+    catalogue = _Catalogue(entries, held_out)
     out: dict[str, list[tuple[str, float]]] = {}
     for entry in entries:
         if entry.id is None or entry.id in held_out or (spec := _spec(entry.task)) is None:
             continue
-        found = [
-            (by_id[i], similarity)
-            for i, similarity in ranked.get(entry.id, ())
-            if i in by_id and i not in held_out and task_key_of(by_id[i].task) != spec.key
-        ]
+        found: list[tuple[TaskTree, float | None]] = list(
+            catalogue.offered(ranked.get(entry.id, ()), spec.key)
+        )
         if found:
-            order = ranked_sources(retriever, spec, found, ranker)  # type: ignore[arg-type]
+            order = ranked_sources(retriever, spec, found, ranker)
             out[entry.id] = [(tree.id, score) for tree, score in order if tree.id is not None]
     return out
 
